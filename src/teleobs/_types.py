@@ -1,0 +1,15 @@
+"""Small type aliases shared across the package.
+
+Vectors are always 1-D ``(n,)`` float arrays; matrices ``(n, n)``; trajectories are time-major
+``(steps, n)``. Nothing in teleobs returns column vectors or squeezes shapes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+Vector = NDArray[np.float64]
+Matrix = NDArray[np.float64]
+
+__all__ = ["Matrix", "Vector"]

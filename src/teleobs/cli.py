@@ -1,0 +1,148 @@
+"""Command line: parse, load and validate the scenario, simulate, save. No physics here.
+
+    teleobs list
+    teleobs keys
+    teleobs run SCENARIO|FILE.toml [--observer eaob|nicosia] [--seed N] [--set KEY=VALUE]...
+                --out DIR [--force]
+
+Exit codes: 0 a completed simulation (also one that diverged: that is a result), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .metrics import compute_metrics, finite_or_none
+from .observers import OBSERVERS
+from .scenarios import (
+    ScenarioError, dump_scenario, load_scenario, parse_override, preset_ids, scenario_keys,
+)
+from .simulation import Trajectory, simulate
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="teleobs", description="Sensorless bilateral teleoperation: "
+                                "EAOB and Nicosia observers on the paper's 2-DOF system.")
+    p.add_argument("--version", action="version", version=f"teleobs {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="the presets, one line each")
+    sub.add_parser("keys", help="every scenario key with its unit, default and meaning")
+    run = sub.add_parser("run", help="simulate one scenario and save trajectory, scenario, metrics")
+    run.add_argument("scenario", help="a preset id (see `teleobs list`) or a TOML file")
+    run.add_argument("--observer", choices=sorted(OBSERVERS), help="observer on both sides")
+    run.add_argument("--seed", type=int, help="seed of the run's random generator")
+    run.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a scenario key, e.g. --set environment.stiffness=10 or "
+                          "--set operator.amplitude=[1.5,1.0]; repeatable")
+    run.add_argument("--out", required=True, type=Path, help="output directory (must not exist, "
+                     "unless --force)")
+    run.add_argument("--force", action="store_true", help="replace an existing output directory")
+    return p
+
+
+def _fail(message: str) -> int:
+    print(f"teleobs: error: {message}", file=sys.stderr)
+    return 2
+
+
+def cmd_list() -> int:
+    """Print the presets."""
+    for pid in preset_ids():
+        print(f"{pid:<16} {load_scenario(pid).description}")
+    return 0
+
+
+def cmd_keys() -> int:
+    """Print the scenario reference as a Markdown table."""
+    print("| key | unit | default | meaning |\n|---|---|---|---|")
+    for key, unit, default, doc in scenario_keys():
+        shown = json.dumps(list(default) if isinstance(default, tuple) else default)
+        print(f"| `{key}` | {unit} | `{shown}` | {doc} |")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Validate everything, simulate, then write the output directory in one move."""
+    overrides: dict[str, Any] = {}
+    for text in args.sets:
+        key, value = parse_override(text)
+        overrides[key] = value
+    if args.observer is not None:
+        overrides["observer"] = args.observer
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    sc = load_scenario(args.scenario, overrides)
+    out: Path = args.out
+    if out.exists() and not args.force:
+        return _fail(f"--out {str(out)!r} already exists (use --force to replace it)")
+    if out.exists() and not out.is_dir():
+        return _fail(f"--out {str(out)!r} is not a directory")
+    traj = simulate(sc)
+    metrics = compute_metrics(traj)
+    _write_atomically(out, traj, dump_scenario(sc), metrics, args.force)
+    _summary(sc.name, traj, metrics, out)
+    return 0
+
+
+def _write_atomically(out: Path, traj: Trajectory, scenario_toml: str, metrics: dict[str, Any],
+                      force: bool) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        traj.save(tmp / "trajectory.npz")
+        (tmp / "scenario.toml").write_text(scenario_toml, encoding="utf-8")
+        (tmp / "metrics.json").write_text(
+            json.dumps(finite_or_none(metrics), indent=2, allow_nan=False) + "\n",
+            encoding="utf-8")
+        if out.exists() and force:
+            shutil.rmtree(out)
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _fmt(values: list[float | None], scale: float = 1.0) -> str:
+    return "(" + ", ".join("-" if v is None else f"{v * scale:.4g}" for v in values) + ")"
+
+
+def _summary(name: str, traj: Trajectory, m: dict[str, Any], out: Path) -> None:
+    status = m["status"]
+    if status != "ok":
+        status += f" at t = {m['t_diverged']:.4g} s: {m['reason']}"
+    print(f"{name} with {traj.observer}, seed {traj.seed}: {status}")
+    print("RMS over the second half, per axis:")
+    print(f"  force tracking  f_h - f_e^   {_fmt(m['force_tracking_rms']['second_half'])} N")
+    print(f"  estimation      f_h - f_h^   {_fmt(m['f_h_estimation_rms']['second_half'])} N")
+    print(f"  estimation      f_e - f_e^   {_fmt(m['f_e_estimation_rms']['second_half'])} N")
+    print(f"  position        Z_m - Z_s    "
+          f"{_fmt(m['position_tracking_rms']['second_half'], 1e3)} mm")
+    print(f"final theta^: master {_fmt(m['final_theta_m_hat'] or [])}, "
+          f"slave {_fmt(m['final_theta_s_hat'] or [])}")
+    print(f"wrote {out}/trajectory.npz, scenario.toml, metrics.json")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``teleobs`` console script."""
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "list":
+            return cmd_list()
+        if args.command == "keys":
+            return cmd_keys()
+        return cmd_run(args)
+    except ScenarioError as exc:
+        return _fail(str(exc))
+    except KeyboardInterrupt:
+        return _fail("interrupted; nothing was written")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,26 @@
+"""The remote environment: a spring anchored at ``rest`` (4.3.1).
+
+``f_e = k (Z_s − rest)`` per axis. The paper uses ``k = 5 N/m`` and ``rest = (1, 1) m``; it acts
+everywhere (there is no free-space region), so at ``q = 0`` the slave already feels ``(5, −5) N``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .._types import Vector
+
+
+@dataclass(frozen=True, slots=True)
+class Spring:
+    """Stiffness ``stiffness`` (N/m), anchor ``rest`` (m, (m,))."""
+
+    stiffness: float
+    rest: Vector
+
+    def force(self, t: float, z: Vector, zdot: Vector) -> Vector:
+        """``k (z − rest)``: the force the slave exerts on the environment, N."""
+        return self.stiffness * (z - self.rest)
+
+
+__all__ = ["Spring"]

@@ -1,0 +1,72 @@
+"""Scores of a run, computed from its `Trajectory` alone (a saved run can be re-scored).
+
+Per task axis, over the whole run and over its second half (``t ≥ duration / 2``):
+
+- ``force_tracking_rms``: RMS of ``f_h − f̂_e`` (N), what the master's force law regulates;
+- ``f_h_estimation_rms``: RMS of ``f_h − f̂_h`` (N);
+- ``f_e_estimation_rms``: RMS of ``f_e − f̂_e`` (N);
+- ``position_tracking_rms``: RMS of ``Z_m − Z_s`` (m), master–slave task-space error.
+
+Plus the final ``θ̂`` of each side, the final true and estimated forces, and the outcome. For a
+diverged run the scores cover the samples before the divergence; a window with no sample
+scores ``null``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..simulation.trajectory import Trajectory
+
+ERRORS = {
+    "force_tracking_rms": ("f_h", "f_e_hat"),
+    "f_h_estimation_rms": ("f_h", "f_h_hat"),
+    "f_e_estimation_rms": ("f_e", "f_e_hat"),
+    "position_tracking_rms": ("z_m", "z_s"),
+}
+
+
+def rms(x: np.ndarray) -> list[float | None]:
+    """Per-column RMS of a (steps, m) array; None for each column when there are no rows."""
+    if x.shape[0] == 0:
+        return [None] * x.shape[1]
+    return [float(v) for v in np.sqrt(np.mean(x**2, axis=0))]
+
+
+def compute_metrics(traj: Trajectory) -> dict[str, Any]:
+    """The metrics dictionary written to ``metrics.json`` (module docstring)."""
+    second = traj.t >= 0.5 * traj.duration - 1e-12
+    out: dict[str, Any] = {
+        "status": traj.status,
+        "t_diverged": traj.t_diverged,
+        "reason": traj.reason,
+        "observer": traj.observer,
+        "seed": traj.seed,
+        "duration": traj.duration,
+        "simulated": float(traj.t[-1]) if traj.n_steps else 0.0,
+    }
+    for name, (a, b) in ERRORS.items():
+        err = getattr(traj, a) - getattr(traj, b)
+        out[name] = {"whole": rms(err), "second_half": rms(err[second])}
+    last = -1 if traj.n_steps else None
+    for name in ("theta_m_hat", "theta_s_hat", "f_h", "f_e", "f_h_hat", "f_e_hat", "z_s"):
+        out[f"final_{name}"] = (getattr(traj, name)[last].tolist() if last is not None
+                                else None)
+    return out
+
+
+def finite_or_none(x: Any) -> Any:
+    """JSON-safe copy: non-finite floats become None."""
+    if isinstance(x, dict):
+        return {k: finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [finite_or_none(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+__all__ = ["ERRORS", "compute_metrics", "finite_or_none", "rms"]

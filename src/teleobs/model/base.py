@@ -1,0 +1,100 @@
+"""The manipulator-model interface every observer, controller and plant is written against.
+
+A model is a *description* (kinematics, the structure of the dynamics); the inertial parameters
+``theta`` are passed to every call, because the EAOB estimates them and each side of the
+teleoperator (true plant, observer, controller) evaluates the same model at a different ``theta``.
+The names follow Pinocchio (``mass_matrix`` ~ ``crba``, ``forward_dynamics`` ~ ``aba``,
+``inverse_dynamics`` ~ ``rnea``, ``regressor`` ~ ``computeJointTorqueRegressor``,
+``forward_dynamics_derivatives`` ~ ``computeABADerivatives``), so an n-DOF Pinocchio-backed model
+is a thin adapter with the same methods.
+
+Shapes: ``n`` joints (``nq``), ``m`` task coordinates of the end effector (``n_task``),
+``p`` inertial parameters (``n_theta``). Units: rad, rad/s, rad/s², N·m, m, N.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+from .._types import Matrix, Vector
+
+
+@dataclass(frozen=True, slots=True)
+class DynamicsDerivatives:
+    """Forward dynamics ``a = M(q,θ)⁻¹ (τ − C(q,v,θ) v − g(q,θ))`` and its partial derivatives.
+
+    ``a`` (n,), ``da_dq`` (n, n), ``da_dv`` (n, n), ``da_dtau`` = ``M⁻¹`` (n, n),
+    ``da_dtheta`` (n, p). All partials are taken with ``τ`` held fixed.
+    """
+
+    a: Vector
+    da_dq: Matrix
+    da_dv: Matrix
+    da_dtau: Matrix
+    da_dtheta: Matrix
+
+
+@runtime_checkable
+class ManipulatorModel(Protocol):
+    """Rigid-body model of one serial arm: ``M(q,θ) a + C(q,v,θ) v + g(q,θ) = τ``."""
+
+    @property
+    def nq(self) -> int:
+        """Number of joints ``n``."""
+        ...
+
+    @property
+    def n_task(self) -> int:
+        """Dimension ``m`` of the end-effector position and force."""
+        ...
+
+    @property
+    def n_theta(self) -> int:
+        """Number ``p`` of inertial parameters in ``theta``."""
+        ...
+
+    def mass_matrix(self, q: Vector, theta: Vector) -> Matrix:
+        """Joint-space inertia ``M(q, θ)``, (n, n), symmetric positive definite."""
+        ...
+
+    def coriolis_matrix(self, q: Vector, v: Vector, theta: Vector) -> Matrix:
+        """Christoffel-consistent ``C(q, v, θ)`` (n, n): ``Ṁ − 2C`` is skew-symmetric."""
+        ...
+
+    def gravity(self, q: Vector, theta: Vector) -> Vector:
+        """Generalised gravity ``g(q, θ)``, (n,)."""
+        ...
+
+    def forward_kinematics(self, q: Vector) -> Vector:
+        """End-effector position ``Z(q)``, (m,), in metres."""
+        ...
+
+    def jacobian(self, q: Vector) -> Matrix:
+        """End-effector Jacobian ``J(q) = ∂Z/∂q``, (m, n)."""
+        ...
+
+    def jacobian_transpose_derivative(self, q: Vector, f: Vector) -> Matrix:
+        """``∂(J(q)ᵀ f)/∂q`` at fixed ``f``, (n, n)."""
+        ...
+
+    def forward_dynamics(self, q: Vector, v: Vector, tau: Vector, theta: Vector) -> Vector:
+        """Joint acceleration ``a`` for total joint torque ``tau``, (n,)."""
+        ...
+
+    def inverse_dynamics(self, q: Vector, v: Vector, a: Vector, theta: Vector) -> Vector:
+        """Joint torque ``τ = M a + C v + g``, (n,)."""
+        ...
+
+    def regressor(self, q: Vector, v: Vector, a: Vector) -> Matrix:
+        """``Y(q, v, a)`` (n, p) with ``inverse_dynamics(q, v, a, θ) == Y @ θ``."""
+        ...
+
+    def forward_dynamics_derivatives(
+        self, q: Vector, v: Vector, tau: Vector, theta: Vector
+    ) -> DynamicsDerivatives:
+        """Forward dynamics and its analytic partial derivatives (see `DynamicsDerivatives`)."""
+        ...
+
+
+__all__ = ["DynamicsDerivatives", "ManipulatorModel"]

@@ -1,0 +1,173 @@
+r"""The Extended Active Observer (EAOB), S = 1, Sections 3.2 and 4.2.1, eqs. (17)-(19).
+
+State layout (``n`` joints, ``m`` force axes, ``p`` inertial parameters; ``nx = 2n + m + p``)::
+
+    x = [ q (n) | v (n) | f (m) | θ (p) ]      units: rad, rad/s, N, model units of θ
+
+Drift (17a), ``s = +1`` on the master (``f = f_h``), ``s = −1`` on the slave (``f = f_e``)::
+
+    f(x, T) = [ v ;  M(q,θ)⁻¹ (T − C(q,v,θ) v − g(q,θ) + s J(q)ᵀ f) ;  0 ;  0 ]
+
+Its exact Jacobian (19), with ``a`` the drift's acceleration and ``τ = T + s Jᵀ f``::
+
+    F = [[ 0,      I,      0,         0      ],
+         [ ∂a/∂q,  ∂a/∂v,  s M⁻¹ Jᵀ,  ∂a/∂θ  ],
+         [ 0,      0,      0,         0      ],
+         [ 0,      0,      0,         0      ]]
+    ∂a/∂q = −M⁻¹(∂M/∂q a + ∂(Cv)/∂q + ∂g/∂q) + s M⁻¹ ∂(Jᵀ f)/∂q,   ∂a/∂θ = −M⁻¹ Y(q, v, a)
+
+Measurement (17b): ``y = H x + η``, ``H = [I 0 0 0]``. The ``∓`` signs printed in (9) and (19)
+are not used: ``F`` is the derivative of this drift, checked against finite differences.
+
+Discretisations (``discretisation``), all with the torque held over the sample period:
+
+``"kalman-bucy"`` (default)
+    (18a)-(18b) as printed: the continuous filter integrated between samples by RK4, with the
+    newest sample ``y_k`` held over the interval that ends at it. ``Q``, ``R`` are the paper's
+    numbers read as continuous intensities. This is the filter the paper writes down, and it is
+    what a continuous-time simulation of it computes as ``Ts → 0``.
+``"cd-ekf"``
+    Continuous–discrete EKF: ``x̂̇ = f``, ``Ṗ = F P + P Fᵀ + Q`` integrated between samples, then a
+    Joseph-form update with ``R_d = R / Ts``: the standard mapping of a continuous measurement
+    intensity to a sampled one. Agrees with ``"kalman-bucy"`` to first order in ``Ts``.
+``"discrete"``
+    The paper's ``Q`` and ``R`` read as per-sample covariances: ``P⁻ = Φ P Φᵀ + Q``,
+    ``R_d = R`` (``Φ`` from integrating ``Φ̇ = F Φ``). Much faster, much noisier gains.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._types import Matrix, Vector
+from ..model import ManipulatorModel
+from .base import ForceEstimate, Measurement
+from .ekf import correct, kalman_bucy, propagate
+
+DISCRETISATIONS = ("kalman-bucy", "cd-ekf", "discrete")
+
+
+@dataclass(frozen=True, slots=True)
+class EaobSettings:
+    """Tuning of one EAOB. ``Q`` (nx, nx), ``R`` (n, n), ``P0`` (nx, nx); ``dt`` the sample
+    period (s); ``substeps`` RK4 steps per sample; ``theta0`` (p,) and ``f0`` (m,) the initial
+    estimates of the parameters and the force."""
+
+    Q: Matrix
+    R: Matrix
+    P0: Matrix
+    theta0: Vector
+    f0: Vector
+    dt: float = 1e-3
+    discretisation: str = "kalman-bucy"
+    substeps: int = 4
+
+
+@dataclass(frozen=True, slots=True)
+class EaobState:
+    """Time ``t`` (s) of the estimate, mean ``x`` (nx,) and covariance ``P`` (nx, nx)."""
+
+    t: float
+    x: Vector
+    P: Matrix
+
+
+class ExtendedActiveObserver:
+    """EAOB on one arm (module docstring). Inputs: `Measurement`; outputs: `ForceEstimate`;
+    state: `EaobState`.
+
+    Parameters
+    ----------
+    model : the observer's model of the arm (its own, possibly wrong, ``θ`` is a state).
+    settings : `EaobSettings`.
+    force_sign : +1 on the master (estimates ``f_h``), −1 on the slave (estimates ``f_e``).
+    """
+
+    def __init__(self, model: ManipulatorModel, settings: EaobSettings, force_sign: float):
+        if settings.discretisation not in DISCRETISATIONS:
+            raise ValueError(f"unknown EAOB discretisation {settings.discretisation!r}; "
+                             f"choose one of {', '.join(DISCRETISATIONS)}")
+        self.model = model
+        self.settings = settings
+        self.force_sign = float(force_sign)
+        n, m, p = model.nq, model.n_task, model.n_theta
+        self.n, self.m, self.p = n, m, p
+        self.nx = 2 * n + m + p
+        self.H = np.hstack((np.eye(n), np.zeros((n, self.nx - n))))
+        self.R_inv = np.linalg.inv(settings.R)
+        # sampled measurement covariance of each discretisation
+        self.R_d = settings.R / settings.dt if settings.discretisation == "cd-ekf" else settings.R
+        self._zero_Q = np.zeros((self.nx, self.nx))
+        self._F0 = np.zeros((self.nx, self.nx))
+        self._F0[:n, n:2 * n] = np.eye(n)
+        self._f0 = np.zeros(self.nx)
+
+    def split(self, x: Vector) -> tuple[Vector, Vector, Vector, Vector]:
+        """``(q, v, f, θ)`` views of a state vector."""
+        n, m = self.n, self.m
+        return x[:n], x[n:2 * n], x[2 * n:2 * n + m], x[2 * n + m:]
+
+    def drift(self, x: Vector, tau: Vector) -> Vector:
+        """``f(x, T)`` of (17a)."""
+        q, v, f, theta = self.split(x)
+        a = self.model.forward_dynamics(
+            q, v, tau + self.force_sign * (self.model.jacobian(q).T @ f), theta)
+        return np.concatenate((v, a, np.zeros(self.m + self.p)))
+
+    def drift_and_jacobian(self, x: Vector, tau: Vector) -> tuple[Vector, Matrix]:
+        """``f(x, T)`` of (17a) and its exact Jacobian ``F`` (19)."""
+        n, m = self.n, self.m
+        q, v, f, theta = self.split(x)
+        jac = self.model.jacobian(q)
+        d = self.model.forward_dynamics_derivatives(q, v, tau + self.force_sign * (jac.T @ f),
+                                                    theta)
+        s_minv = self.force_sign * d.da_dtau
+        F = self._F0.copy()  # holds the constant block ∂q̇/∂v = I
+        F[n:2 * n, :n] = d.da_dq + s_minv @ self.model.jacobian_transpose_derivative(q, f)
+        F[n:2 * n, n:2 * n] = d.da_dv
+        F[n:2 * n, 2 * n:2 * n + m] = s_minv @ jac.T
+        F[n:2 * n, 2 * n + m:] = d.da_dtheta
+        fx = self._f0.copy()
+        fx[:n] = v
+        fx[n:2 * n] = d.a
+        return fx, F
+
+    def init(self, q0: Vector, v0: Vector, t0: float = 0.0) -> EaobState:
+        """Prior at ``t0``: ``x̂ = [q0, v0, f0, θ0]``, ``P = P0``."""
+        st = self.settings
+        x = np.concatenate((q0, v0, st.f0, st.theta0)).astype(float)
+        return EaobState(t0, x, np.array(st.P0, dtype=float))
+
+    def step(self, state: EaobState, meas: Measurement) -> tuple[EaobState, ForceEstimate]:
+        """Predict from ``state.t`` to ``meas.t`` under ``meas.tau``, then use ``meas.q``."""
+        st = self.settings
+        x, P = state.x, state.P
+        dt = meas.t - state.t
+        tau = meas.tau
+
+        def dj(xx: Vector) -> tuple[Vector, Matrix]:
+            return self.drift_and_jacobian(xx, tau)
+
+        if st.discretisation == "kalman-bucy":
+            # a continuous filter absorbs a sample only over time: none at the first sample
+            if dt > 0.0:
+                x, P = kalman_bucy(x, P, dj, st.Q, self.H, self.R_inv, meas.q, dt, st.substeps)
+        else:
+            if dt > 0.0:
+                Q = st.Q if st.discretisation == "cd-ekf" else self._zero_Q
+                x, P = propagate(x, P, dj, Q, dt, st.substeps)
+                if st.discretisation == "discrete":
+                    P = P + st.Q
+            x, P, _ = correct(x, P, meas.q, self.H, self.R_d)
+        return EaobState(meas.t, x, P), self.estimate(x, tau)
+
+    def estimate(self, x: Vector, tau: Vector) -> ForceEstimate:
+        """The named estimate of state ``x``; ``a`` is the model acceleration under ``tau``."""
+        q, v, f, theta = self.split(x)
+        a = self.drift(x, tau)[self.n:2 * self.n]
+        return ForceEstimate(q=q.copy(), v=v.copy(), a=a, f=f.copy(), theta=theta.copy())
+
+
+__all__ = ["DISCRETISATIONS", "EaobSettings", "EaobState", "ExtendedActiveObserver"]

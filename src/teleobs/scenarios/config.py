@@ -1,0 +1,216 @@
+"""The scenario: every number of a run, as frozen dataclasses. Configuration is data.
+
+Every field carries its unit, a one-line doc and its check in ``metadata``; `scenarios.io`
+validates a TOML document against these fields once, at the edge, and the scenario reference
+in the README is generated from them (``teleobs keys``). The defaults are the paper's noise-free,
+nominal case (Section 4.3.1); the presets under ``presets/`` spell every value out.
+
+Length symbols: ``n`` joints, ``m`` task axes, ``p`` inertial parameters, ``nx = 2n + m + p``
+EAOB states. Gain "matrices" are given by their diagonals; covariances either by their diagonal
+or as a full symmetric matrix (a list of rows).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..observers import DISCRETISATIONS, OBSERVERS
+
+
+def param(default: Any, unit: str, doc: str, check: str = "any", length: str | None = None,
+          choices: tuple[str, ...] | None = None) -> Any:
+    """A scenario field: default, unit, doc and check (see `scenarios.io.check_value`).
+
+    ``check``: ``"any"``, ``"positive"``, ``"nonneg"``, ``"int>0"``, ``"int>=0"``, ``"choice"``,
+    ``"text"``, ``"psd"`` (covariance, positive semi-definite), ``"pd"`` (positive definite).
+    ``length``: the vector length symbol (``"n"``, ``"m"``, ``"p"``, ``"nx"``) or None (scalar).
+    """
+    meta = {"unit": unit, "doc": doc, "check": check, "length": length, "choices": choices}
+    return field(default=default, metadata=meta)
+
+
+def section(cls: type) -> Any:
+    """A nested section with its own defaults."""
+    return field(default_factory=cls)
+
+
+Vec = tuple[float, ...]
+Cov = tuple[float, ...] | tuple[tuple[float, ...], ...]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotConfig:
+    """The true arms (master and slave are identical, as in the paper)."""
+
+    link_lengths: Vec = param((1.0, 1.0), "m", "link lengths l1, l2", "positive", "n")
+    theta: Vec = param((1.0, 2.0), "kg·m²", "true inertial parameters [m1 l1², m2 l2²] of both "
+                       "arms", "positive", "p")
+    gravity: Vec = param((0.0, 0.0), "m/s²", "gravity acceleration in the arms' plane; (0, 0) "
+                         "is the paper's horizontal plane, (0, -9.81) a vertical one", "any", "m")
+    q0: Vec = param((0.0, 0.0), "rad", "initial joint positions of both arms", "any", "n")
+    v0: Vec = param((0.0, 0.0), "rad/s", "initial joint velocities of both arms", "any", "n")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlantConfig:
+    """How the true arms are integrated between samples."""
+
+    substeps: int = param(2, "-", "RK4 steps per sample period (torque held)", "int>0")
+
+
+@dataclass(frozen=True, kw_only=True)
+class OperatorConfig:
+    """The operator's force on the master: a step through ω²/(s + ω)²."""
+
+    amplitude: Vec = param((2.0, 2.0), "N", "step height per task axis", "any", "m")
+    bandwidth: float = param(2.0, "rad/s", "filter bandwidth ω", "positive")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnvironmentConfig:
+    """The spring the slave touches: f_e = k (Z_s − rest)."""
+
+    stiffness: float = param(5.0, "N/m", "spring stiffness k", "nonneg")
+    rest: Vec = param((1.0, 1.0), "m", "spring anchor (zero-force position)", "any", "m")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorConfig:
+    """The joint position sensors of both arms: y = q + η."""
+
+    noise_variance: float = param(0.0, "rad²", "variance of η per sample and joint", "nonneg")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModelConfig:
+    """What the observers and controllers believe about the arms."""
+
+    theta_scale: float = param(1.0, "-", "every model's initial θ̂ as a multiple of the true θ "
+                               "(1.2 is the paper's 20% variation)", "positive")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MasterGainsConfig:
+    """Master force controller (13), diagonal gains."""
+
+    K_mc: Vec = param((0.5, 0.5), "rad/(N·m)", "proportional force gain", "nonneg", "n")
+    K_mic: Vec = param((1.4, 1.4), "rad/(N·m·s)", "integral force gain", "nonneg", "n")
+    K_md: Vec = param((200.0, 200.0), "1/s", "velocity gain", "nonneg", "n")
+    K_mp: Vec = param((5000.0, 5000.0), "1/s²", "position gain", "nonneg", "n")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SlaveGainsConfig:
+    """Slave position controller (14), diagonal gains."""
+
+    K_sd: Vec = param((40.0, 40.0), "1/s", "velocity gain", "nonneg", "n")
+    K_sp: Vec = param((400.0, 400.0), "1/s²", "position gain", "nonneg", "n")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerConfig:
+    """Both controllers."""
+
+    master: MasterGainsConfig = section(MasterGainsConfig)
+    slave: SlaveGainsConfig = section(SlaveGainsConfig)
+
+
+_Q_M = (1e-10, 1e-10, 1e-10, 1e-10, 0.3, 0.3, 0.025, 0.025)
+_P0_M = (1e-4, 1e-4, 1e-4, 1e-4, 1.0, 1.0, 1e-2, 1e-2)
+
+
+@dataclass(frozen=True, kw_only=True)
+class EaobMasterConfig:
+    """EAOB tuning on the master; state [q, v, f_h, θ]."""
+
+    Q: Cov = param(_Q_M, "state units²/s", "process noise (intensity for kalman-bucy and "
+                   "cd-ekf, per-sample covariance for discrete)", "psd", "nx")
+    R: Cov = param((1e-7, 1e-7), "rad²·s", "measurement noise (intensity; per-sample "
+                   "covariance for discrete)", "pd", "n")
+    P0: Cov = param(_P0_M, "state units²", "initial state covariance", "psd", "nx")
+    f0: Vec = param((0.0, 0.0), "N", "initial force estimate", "any", "m")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EaobSlaveConfig:
+    """EAOB tuning on the slave; state [q, v, f_e, θ]."""
+
+    Q: Cov = param((1e-10, 1e-10, 1e-10, 1e-10, 5.0, 5.0, 3.0, 3.0), "state units²/s",
+                   "process noise (as on the master)", "psd", "nx")
+    R: Cov = param((1e-7, 1e-7), "rad²·s", "measurement noise (as on the master)", "pd", "n")
+    P0: Cov = param((1e-4, 1e-4, 1e-4, 1e-4, 5.0, 5.0, 5.0, 5.0), "state units²",
+                    "initial state covariance", "psd", "nx")
+    f0: Vec = param((0.0, 0.0), "N", "initial force estimate", "any", "m")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EaobConfig:
+    """Extended Active Observer (S = 1) on both sides."""
+
+    discretisation: str = param("kalman-bucy", "-", "how (18) runs on samples: "
+                                + ", ".join(DISCRETISATIONS), "choice", choices=DISCRETISATIONS)
+    substeps: int = param(2, "-", "RK4 steps per sample period for the filter ODEs", "int>0")
+    master: EaobMasterConfig = section(EaobMasterConfig)
+    slave: EaobSlaveConfig = section(EaobSlaveConfig)
+
+
+@dataclass(frozen=True, kw_only=True)
+class NicosiaSideConfig:
+    """Nicosia observer gains (20), diagonal."""
+
+    K1: Vec = param((20.0, 20.0), "1/s", "position-error gain K1", "positive", "n")
+    K2: Vec = param((200.0, 200.0), "N·m/rad", "velocity-error gain K2", "positive", "n")
+
+
+@dataclass(frozen=True, kw_only=True)
+class NicosiaConfig:
+    """Nicosia observer on both sides (nominal θ, no adaptation)."""
+
+    substeps: int = param(2, "-", "RK4 steps per sample period for (20)", "int>0")
+    singular_threshold: float = param(0.05, "m", "σ_min(J) below which J⁻ᵀ is damped",
+                                      "positive")
+    damping: float = param(0.05, "m", "largest damping λ of J⁻ᵀ (0: exact inverse)", "nonneg")
+    master: NicosiaSideConfig = section(NicosiaSideConfig)
+    slave: NicosiaSideConfig = section(NicosiaSideConfig)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LimitsConfig:
+    """When a run counts as diverged (non-finite values always do)."""
+
+    max_speed: float = param(1000.0, "rad/s", "largest true or estimated joint speed",
+                             "positive")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """One complete, reproducible teleoperation run."""
+
+    name: str = param("custom", "-", "preset id or a name of your choosing", "text")
+    description: str = param("", "-", "one line shown by `teleobs list`", "text")
+    duration: float = param(10.0, "s", "simulated time", "positive")
+    dt: float = param(1e-3, "s", "sample period Ts of sensors, observers and controllers",
+                      "positive")
+    seed: int = param(0, "-", "seed of the run's numpy Generator (sensor noise)", "int>=0")
+    observer: str = param("eaob", "-", "observer on both sides: " + ", ".join(OBSERVERS),
+                          "choice", choices=tuple(OBSERVERS))
+    robot: RobotConfig = section(RobotConfig)
+    plant: PlantConfig = section(PlantConfig)
+    operator: OperatorConfig = section(OperatorConfig)
+    environment: EnvironmentConfig = section(EnvironmentConfig)
+    sensor: SensorConfig = section(SensorConfig)
+    model: ModelConfig = section(ModelConfig)
+    controller: ControllerConfig = section(ControllerConfig)
+    eaob: EaobConfig = section(EaobConfig)
+    nicosia: NicosiaConfig = section(NicosiaConfig)
+    limits: LimitsConfig = section(LimitsConfig)
+
+
+def dimensions(robot: RobotConfig) -> dict[str, int]:
+    """Values of the length symbols for this robot (the paper's planar 2-link arm)."""
+    n = m = p = 2
+    return {"n": n, "m": m, "p": p, "nx": 2 * n + m + p}
+
+
+__all__ = [name for name in dir() if name.endswith("Config")] + ["Scenario", "dimensions"]

@@ -1,0 +1,81 @@
+"""Scenario → components: the one place where configuration becomes objects."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..channel import CHANNELS
+from ..controllers import MasterForceController, MasterGains, SlaveGains, SlavePositionController
+from ..interaction import FilteredStep, Spring
+from ..model import Planar2R
+from ..observers import (
+    EaobSettings, ExtendedActiveObserver, ForceObserver, NicosiaObserver, NicosiaSettings,
+)
+from ..plant import PositionSensor, RobotPlant
+from ..scenarios import Scenario
+from .system import TeleopSystem
+
+MASTER, SLAVE = +1.0, -1.0  # signs of J(q)ᵀ f in (15a) and (15b)
+
+
+def as_matrix(value: tuple) -> np.ndarray:
+    """A diagonal (given as a vector) or a full matrix (given as rows), as an array."""
+    arr = np.array(value, dtype=float)
+    return np.diag(arr) if arr.ndim == 1 else arr
+
+
+def build_model(sc: Scenario) -> Planar2R:
+    """The arm's description (shared by plants, observers and controllers)."""
+    return Planar2R(link_lengths=tuple(sc.robot.link_lengths),  # type: ignore[arg-type]
+                    gravity_vector=tuple(sc.robot.gravity))  # type: ignore[arg-type]
+
+
+def build_observer(sc: Scenario, model: Planar2R, side: str) -> ForceObserver:
+    """The observer of one side (``"master"`` or ``"slave"``) as the scenario says."""
+    sign = MASTER if side == "master" else SLAVE
+    theta0 = sc.model.theta_scale * np.array(sc.robot.theta)
+    if sc.observer == "eaob":
+        cfg = getattr(sc.eaob, side)
+        settings = EaobSettings(Q=as_matrix(cfg.Q), R=as_matrix(cfg.R), P0=as_matrix(cfg.P0),
+                                theta0=theta0, f0=np.array(cfg.f0), dt=sc.dt,
+                                discretisation=sc.eaob.discretisation,
+                                substeps=sc.eaob.substeps)
+        return ExtendedActiveObserver(model, settings, sign)
+    cfg = getattr(sc.nicosia, side)
+    nsettings = NicosiaSettings(K1=as_matrix(cfg.K1), K2=as_matrix(cfg.K2), theta=theta0,
+                                dt=sc.dt, substeps=sc.nicosia.substeps,
+                                singular_threshold=sc.nicosia.singular_threshold,
+                                damping=sc.nicosia.damping)
+    return NicosiaObserver(model, nsettings, sign)
+
+
+def build(sc: Scenario) -> TeleopSystem:
+    """Every component of the teleoperator described by ``sc``."""
+    model = build_model(sc)
+    theta = np.array(sc.robot.theta)
+    operator = FilteredStep(np.array(sc.operator.amplitude), sc.operator.bandwidth)
+    environment = Spring(sc.environment.stiffness, np.array(sc.environment.rest))
+    sensor = PositionSensor(sc.sensor.noise_variance)
+    gm, gs = sc.controller.master, sc.controller.slave
+    return TeleopSystem(
+        model=model,
+        plant_m=RobotPlant(model, theta, operator, MASTER, sc.plant.substeps),
+        plant_s=RobotPlant(model, theta, environment, SLAVE, sc.plant.substeps),
+        sensor_m=sensor,
+        sensor_s=sensor,
+        observer_m=build_observer(sc, model, "master"),
+        observer_s=build_observer(sc, model, "slave"),
+        channel_ms=CHANNELS["ideal"](),
+        channel_sm=CHANNELS["ideal"](),
+        controller_m=MasterForceController(
+            model, MasterGains(*(as_matrix(g) for g in (gm.K_mc, gm.K_mic, gm.K_md, gm.K_mp))),
+            sc.dt),
+        controller_s=SlavePositionController(model, SlaveGains(as_matrix(gs.K_sd),
+                                                               as_matrix(gs.K_sp))),
+        dt=sc.dt,
+        q0=np.array(sc.robot.q0, dtype=float),
+        v0=np.array(sc.robot.v0, dtype=float),
+    )
+
+
+__all__ = ["as_matrix", "build", "build_model", "build_observer"]

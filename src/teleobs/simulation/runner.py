@@ -1,0 +1,74 @@
+"""Run a scenario from start to end and collect a `Trajectory`."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..scenarios import Scenario, dump_scenario
+from .build import build
+from .system import StepRecord, TeleopSystem, init, step
+from .trajectory import SIGNALS, Trajectory
+
+
+def check_health(rec: StepRecord, max_speed: float) -> str | None:
+    """Why this record means the run has diverged, or None if it has not."""
+    for name in SIGNALS:
+        value = getattr(rec, name)
+        if not np.all(np.isfinite(value)):
+            return f"non-finite {name}"
+    speed = max(np.abs(rec.v_m).max(), np.abs(rec.v_s).max(),
+                np.abs(rec.v_m_hat).max(), np.abs(rec.v_s_hat).max())
+    if speed > max_speed:
+        return f"joint speed {speed:.3g} rad/s above limits.max_speed = {max_speed:g}"
+    for name in ("theta_m_hat", "theta_s_hat"):
+        theta = getattr(rec, name)
+        if np.any(theta <= 0.0):
+            return f"{name} = {np.array2string(theta, precision=4)} left the physical range (> 0)"
+    return None
+
+
+def simulate(sc: Scenario, seed: int | None = None,
+             system: TeleopSystem | None = None) -> Trajectory:
+    """Simulate ``sc`` (with ``seed`` replacing ``sc.seed`` if given).
+
+    A run that diverges stops at the first unhealthy sample (`check_health`): the trajectory
+    then holds the samples before it, ``status = "diverged"``, the time and the reason.
+    """
+    if seed is not None:
+        sc = dataclasses.replace(sc, seed=seed)
+    system = system or build(sc)
+    rng = np.random.default_rng(sc.seed)
+    n_steps = int(math.floor(sc.duration / sc.dt + 1e-9)) + 1
+    state = init(system)
+    columns: dict[str, np.ndarray] = {}
+    status, t_div, reason = "ok", None, None
+    k = 0
+    with np.errstate(all="ignore"):
+        for k in range(n_steps):
+            try:
+                state, rec = step(system, state, rng)
+            except (np.linalg.LinAlgError, ZeroDivisionError, OverflowError) as exc:
+                status, t_div, reason = "diverged", k * sc.dt, f"{type(exc).__name__}: {exc}"
+                break
+            why = check_health(rec, sc.limits.max_speed)
+            if why is not None:
+                status, t_div, reason = "diverged", rec.t, why
+                break
+            if not columns:
+                columns = {name: np.empty((n_steps,) + np.shape(getattr(rec, name)))
+                           for name in SIGNALS}
+            for name in SIGNALS:
+                columns[name][k] = getattr(rec, name)
+        else:
+            k = n_steps
+    arrays = {name: col[:k] for name, col in columns.items()} if columns else {
+        name: np.empty((0,) if name == "t" else (0, 2)) for name in SIGNALS}
+    return Trajectory(**arrays, duration=sc.duration, dt=sc.dt, seed=sc.seed,
+                      observer=sc.observer, status=status, t_diverged=t_div, reason=reason,
+                      scenario_toml=dump_scenario(sc))
+
+
+__all__ = ["check_health", "simulate"]
