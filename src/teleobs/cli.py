@@ -115,8 +115,10 @@ def _fmt(values: list[float | None], scale: float = 1.0) -> str:
 
 def _summary(name: str, traj: Trajectory, m: dict[str, Any], out: Path) -> None:
     status = m["status"]
-    if status != "ok":
-        status += f" at t = {m['t_diverged']:.4g} s: {m['reason']}"
+    if m["t_diverged"] is not None:
+        status += f" at t = {m['t_diverged']:.4g} s"
+    if m["reason"]:
+        status += f": {m['reason']}"
     print(f"{name} with {traj.observer}, seed {traj.seed}: {status}")
     print("RMS over the second half, per axis:")
     print(f"  force tracking  f_h - f_e^   {_fmt(m['force_tracking_rms']['second_half'])} N")

@@ -21,18 +21,22 @@ are not used: ``F`` is the derivative of this drift, checked against finite diff
 
 Discretisations (``discretisation``), all with the torque held over the sample period:
 
-``"kalman-bucy"`` (default)
-    (18a)-(18b) as printed: the continuous filter integrated between samples by RK4, with the
-    newest sample ``y_k`` held over the interval that ends at it. ``Q``, ``R`` are the paper's
-    numbers read as continuous intensities. This is the filter the paper writes down, and it is
-    what a continuous-time simulation of it computes as ``Ts → 0``.
-``"cd-ekf"``
-    Continuous–discrete EKF: ``x̂̇ = f``, ``Ṗ = F P + P Fᵀ + Q`` integrated between samples, then a
-    Joseph-form update with ``R_d = R / Ts``: the standard mapping of a continuous measurement
-    intensity to a sampled one. Agrees with ``"kalman-bucy"`` to first order in ``Ts``.
+``"cd-ekf"`` (default)
+    Continuous–discrete EKF: ``x̂̇ = f``, ``Ṗ = F P + P Fᵀ + Q`` integrated between samples
+    (RK4), then a Joseph-form update with each sample and ``R_d = R / Ts``. ``Q`` and ``R``
+    are the paper's numbers read as the continuous intensities of (8b); ``R / Ts`` is the
+    sampled covariance equivalent to a measurement intensity ``R`` (Jazwinski 1970, §7.2).
+    The default because the measurements *are* samples: this is the standard filter for a
+    continuous model observed at discrete times, it agrees with ``"kalman-bucy"`` to first
+    order in ``Ts``, and with the paper's numbers it is the form whose noise-free runs settle
+    (the reproduction's discretisation study shows all three).
+``"kalman-bucy"``
+    (18a)-(18b) as printed: the continuous filter integrated between samples, with the newest
+    sample ``y_k`` held over the interval that ends at it. ``Q``, ``R`` are intensities. A
+    continuous filter absorbs samples only over time, so the first sample changes nothing.
 ``"discrete"``
     The paper's ``Q`` and ``R`` read as per-sample covariances: ``P⁻ = Φ P Φᵀ + Q``,
-    ``R_d = R`` (``Φ`` from integrating ``Φ̇ = F Φ``). Much faster, much noisier gains.
+    ``R_d = R`` (``Φ`` from integrating ``Φ̇ = F Φ``). Gains far higher and noisier.
 """
 
 from __future__ import annotations
@@ -61,7 +65,7 @@ class EaobSettings:
     theta0: Vector
     f0: Vector
     dt: float = 1e-3
-    discretisation: str = "kalman-bucy"
+    discretisation: str = "cd-ekf"
     substeps: int = 4
 
 

@@ -148,7 +148,7 @@ class EaobSlaveConfig:
 class EaobConfig:
     """Extended Active Observer (S = 1) on both sides."""
 
-    discretisation: str = param("kalman-bucy", "-", "how (18) runs on samples: "
+    discretisation: str = param("cd-ekf", "-", "how (18) runs on samples: "
                                 + ", ".join(DISCRETISATIONS), "choice", choices=DISCRETISATIONS)
     substeps: int = param(2, "-", "RK4 steps per sample period for the filter ODEs", "int>0")
     master: EaobMasterConfig = section(EaobMasterConfig)
@@ -177,10 +177,14 @@ class NicosiaConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class LimitsConfig:
-    """When a run counts as diverged (non-finite values always do)."""
+    """When a run counts as diverged (non-finite values always do) or as unsettled."""
 
     max_speed: float = param(1000.0, "rad/s", "largest true or estimated joint speed",
                              "positive")
+    settle_window: float = param(1.0, "s", "final window judged for settling", "positive")
+    settle_tolerance: float = param(0.03, "-", "a completed run is 'unsettled' when the RMS of "
+                                    "f_e − f_h over the final window exceeds this fraction of "
+                                    "max |f_h|", "positive")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -30,12 +30,32 @@ def check_health(rec: StepRecord, max_speed: float) -> str | None:
     return None
 
 
+def check_settled(t: np.ndarray, f_h: np.ndarray, f_e: np.ndarray, window: float,
+                  tolerance: float) -> str | None:
+    """Why a completed run has not settled (``f_e → f_h``, so ``Z_s → rest + f_h / k``), or None.
+
+    Judged on the true forces over the final ``window`` seconds: the RMS of ``f_e − f_h`` on
+    each axis must be within ``tolerance`` of ``max |f_h|`` there.
+    """
+    last = t >= t[-1] - window + 1e-12
+    err = np.sqrt(np.mean((f_e[last] - f_h[last]) ** 2, axis=0))
+    scale = max(float(np.abs(f_h[last]).max()), 1e-9)
+    worst = int(np.argmax(err))
+    if err[worst] > tolerance * scale:
+        return (f"f_e - f_h over the last {window:g} s has RMS {err[worst]:.3g} N on axis "
+                f"{worst + 1}, {100 * err[worst] / scale:.1f}% of max |f_h| "
+                f"(limits.settle_tolerance = {100 * tolerance:g}%)")
+    return None
+
+
 def simulate(sc: Scenario, seed: int | None = None,
              system: TeleopSystem | None = None) -> Trajectory:
     """Simulate ``sc`` (with ``seed`` replacing ``sc.seed`` if given).
 
-    A run that diverges stops at the first unhealthy sample (`check_health`): the trajectory
-    then holds the samples before it, ``status = "diverged"``, the time and the reason.
+    ``status`` is ``"ok"`` (completed and settled), ``"unsettled"`` (completed, but the contact
+    force has not come to the operator's, `check_settled`) or ``"diverged"``: a run that
+    diverges stops at the first unhealthy sample (`check_health`), and the trajectory then
+    holds the samples before it, the time and the reason.
     """
     if seed is not None:
         sc = dataclasses.replace(sc, seed=seed)
@@ -66,9 +86,14 @@ def simulate(sc: Scenario, seed: int | None = None,
             k = n_steps
     arrays = {name: col[:k] for name, col in columns.items()} if columns else {
         name: np.empty((0,) if name == "t" else (0, 2)) for name in SIGNALS}
+    if status == "ok":
+        why = check_settled(arrays["t"], arrays["f_h"], arrays["f_e"], sc.limits.settle_window,
+                            sc.limits.settle_tolerance)
+        if why is not None:
+            status, reason = "unsettled", why
     return Trajectory(**arrays, duration=sc.duration, dt=sc.dt, seed=sc.seed,
                       observer=sc.observer, status=status, t_diverged=t_div, reason=reason,
                       scenario_toml=dump_scenario(sc))
 
 
-__all__ = ["check_health", "simulate"]
+__all__ = ["check_health", "check_settled", "simulate"]

@@ -46,8 +46,9 @@ SIGNALS: dict[str, tuple[str, str]] = {
 class Trajectory:
     """Time-major signals (see `SIGNALS`) and the run's outcome.
 
-    ``status`` is ``"ok"`` or ``"diverged"``; for a diverged run ``t_diverged`` (s) and
-    ``reason`` say when and why, and the arrays stop at the last good sample. ``scenario_toml``
+    ``status`` is ``"ok"``, ``"unsettled"`` or ``"diverged"`` (`simulation.runner.simulate`);
+    ``reason`` says why a run is not ok, ``t_diverged`` (s) when it diverged, and the arrays of
+    a diverged run stop at the last good sample. ``scenario_toml``
     is the fully resolved scenario that produced the run; ``seed`` its seed.
     """
 

@@ -1,0 +1,153 @@
+"""Scenario files: presets, validation, overrides, TOML round trip."""
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from teleobs.scenarios import (
+    Scenario, ScenarioError, dump_scenario, load_scenario, override, parse_override, preset_ids,
+    scenario_from_dict, scenario_keys,
+)
+
+PAPER = ["paper/both", "paper/noise", "paper/nominal", "paper/params"]
+
+
+def test_presets_are_the_four_paper_cases():
+    assert preset_ids() == PAPER
+
+
+@pytest.mark.parametrize("pid", PAPER)
+def test_preset_round_trips_through_toml(pid):
+    sc = load_scenario(pid)
+    assert sc.name == pid
+    again = scenario_from_dict(tomllib.loads(dump_scenario(sc)))
+    assert again == sc
+
+
+def test_preset_numbers_are_the_papers():
+    nominal, params = load_scenario("paper/nominal"), load_scenario("paper/params")
+    noise, both = load_scenario("paper/noise"), load_scenario("paper/both")
+    assert nominal.dt == 1e-3 and nominal.duration == 10.0
+    for sc in (nominal, params, noise, both):
+        assert sc.controller.master.K_mic == (1.4, 1.4)
+        assert sc.controller.master.K_md == (200.0, 200.0)
+        assert sc.controller.master.K_mp == (5000.0, 5000.0)
+        assert sc.controller.slave.K_sd == (40.0, 40.0)
+        assert sc.controller.slave.K_sp == (400.0, 400.0)
+        assert sc.eaob.master.Q == (1e-10,) * 4 + (0.3, 0.3, 0.025, 0.025)
+        assert sc.eaob.master.P0 == (1e-4,) * 4 + (1.0, 1.0, 1e-2, 1e-2)
+        assert sc.nicosia.master.K1 == sc.nicosia.slave.K1 == (20.0, 20.0)
+        assert sc.nicosia.master.K2 == sc.nicosia.slave.K2 == (200.0, 200.0)
+        assert sc.environment.stiffness == 5.0 and sc.environment.rest == (1.0, 1.0)
+        assert sc.operator.amplitude == (2.0, 2.0) and sc.operator.bandwidth == 2.0
+        assert sc.robot.theta == (1.0, 2.0) and sc.robot.link_lengths == (1.0, 1.0)
+    assert nominal.controller.master.K_mc == params.controller.master.K_mc == (0.5, 0.5)
+    assert noise.controller.master.K_mc == both.controller.master.K_mc == (2.0, 2.0)
+    assert nominal.eaob.slave.Q[4:] == (5.0, 5.0, 3.0, 3.0)
+    assert nominal.eaob.slave.P0[4:] == (5.0,) * 4
+    assert params.eaob.slave.Q[4:] == (1.0, 1.0, 0.08, 0.7)
+    assert noise.eaob.slave.Q[4:] == (0.55, 0.5, 0.08, 0.7)
+    assert both.eaob.slave.Q[4:] == (0.55, 0.55, 0.08, 0.7)
+    for sc in (params, noise, both):
+        assert sc.eaob.slave.P0[4:] == (1.0,) * 4
+    assert nominal.eaob.master.R == params.eaob.slave.R == (1e-7, 1e-7)
+    assert noise.eaob.master.R == both.eaob.slave.R == (1e-5, 1e-5)
+    assert nominal.sensor.noise_variance == params.sensor.noise_variance == 0.0
+    assert noise.sensor.noise_variance == both.sensor.noise_variance == 1e-5
+    assert nominal.model.theta_scale == noise.model.theta_scale == 1.0
+    assert params.model.theta_scale == both.model.theta_scale == 1.2
+
+
+def test_required_keys_exist_under_their_names():
+    keys = {k for k, *_ in scenario_keys()}
+    for key in ["duration", "dt", "seed", "robot.theta", "robot.link_lengths",
+                "operator.amplitude", "operator.bandwidth", "environment.stiffness",
+                "environment.rest", "sensor.noise_variance", "model.theta_scale"]:
+        assert key in keys
+
+
+def test_overrides_apply_and_validate():
+    sc = load_scenario("paper/nominal", {"environment.stiffness": 10, "operator.amplitude":
+                                         [1.5, 1.0], "observer": "nicosia"})
+    assert sc.environment.stiffness == 10.0 and sc.operator.amplitude == (1.5, 1.0)
+    assert sc.observer == "nicosia"
+    assert override(sc, **{"seed": 4}).seed == 4
+
+
+@pytest.mark.parametrize("text, key, value", [
+    ("environment.stiffness=10", "environment.stiffness", 10),
+    ("operator.amplitude=[1.5, 1.0]", "operator.amplitude", [1.5, 1.0]),
+    ("observer=nicosia", "observer", "nicosia"),
+    ("dt=2e-3", "dt", 2e-3),
+    ("eaob.master.R=[[1e-7,0],[0,1e-7]]", "eaob.master.R", [[1e-7, 0], [0, 1e-7]]),
+])
+def test_parse_override(text, key, value):
+    assert parse_override(text) == (key, value)
+
+
+BAD = [
+    ({"environment.stiffness": -1.0}, "environment.stiffness", "must be >= 0"),
+    ({"dt": 0.0}, "dt", "must be > 0"),
+    ({"duration": -5}, "duration", "must be > 0"),
+    ({"dt": "fast"}, "dt", "expected a number"),
+    ({"dt": True}, "dt", "expected a number"),
+    ({"dt": math.nan}, "dt", "must be finite"),
+    ({"duration": math.inf}, "duration", "must be finite"),
+    ({"robot.theta": [1.0]}, "robot.theta", "expected 2 numbers"),
+    ({"robot.theta": [1.0, -2.0]}, "robot.theta", "must be > 0"),
+    ({"robot.link_lengths": 1.0}, "robot.link_lengths", "expected a list"),
+    ({"operator.amplitude": [1.0, math.nan]}, "operator.amplitude", "must be finite"),
+    ({"sensor.noise_variance": -1e-5}, "sensor.noise_variance", "must be >= 0"),
+    ({"eaob.master.Q": [1.0] * 7}, "eaob.master.Q", "expected 8 diagonal"),
+    ({"eaob.master.R": [0.0, 1e-7]}, "eaob.master.R", "must be > 0"),
+    ({"eaob.slave.P0": [1.0] * 7 + [-1.0]}, "eaob.slave.P0", "must be >= 0"),
+    ({"eaob.master.R": [[1.0, 2.0], [0.0, 1.0]]}, "eaob.master.R", "not symmetric"),
+    ({"eaob.master.R": [[1.0, 2.0], [2.0, 1.0]]}, "eaob.master.R", "not positive definite"),
+    ({"eaob.master.R": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]}, "eaob.master.R", "2×2"),
+    ({"eaob.discretisation": "euler"}, "eaob.discretisation", "expected one of"),
+    ({"observer": "kalman"}, "observer", "expected one of"),
+    ({"seed": -1}, "seed", "must be >= 0"),
+    ({"seed": 1.5}, "seed", "expected an integer"),
+    ({"plant.substeps": 0}, "plant.substeps", "must be > 0"),
+    ({"environment.stifness": 3.0}, "environment.stifness", "did you mean 'environment.stiffness'"),
+    ({"controller.master.K_mc": [1, 2, 3]}, "controller.master.K_mc", "expected 2 numbers"),
+    ({"robot": 3}, "robot", "expected a table"),
+]
+
+
+@pytest.mark.parametrize("changes, key, message", BAD, ids=[b[1] + ":" + b[2] for b in BAD])
+def test_bad_values_name_the_key_and_value(changes, key, message):
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario("paper/nominal", changes)
+    text = str(exc.value)
+    assert text.startswith(key + " = ")
+    assert message in text
+    assert "\n" not in text
+
+
+def test_unknown_preset_and_missing_file():
+    with pytest.raises(ScenarioError, match="unknown preset 'paper/nominl'.*paper/nominal"):
+        load_scenario("paper/nominl")
+    with pytest.raises(ScenarioError, match="does not exist"):
+        load_scenario("no/such/file.toml")
+
+
+def test_toml_syntax_error_is_one_line(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("duration = = 3\n")
+    with pytest.raises(ScenarioError, match="not valid TOML") as exc:
+        load_scenario(str(bad))
+    assert "\n" not in str(exc.value)
+
+
+def test_defaults_are_paper_nominal_except_name():
+    sc = load_scenario("paper/nominal")
+    assert scenario_from_dict({"name": sc.name, "description": sc.description}) == sc
+
+
+def test_full_covariance_matrix_accepted():
+    sc = load_scenario("paper/nominal", {"eaob.master.R": [[1e-7, 1e-8], [1e-8, 1e-7]]})
+    assert np.array(sc.eaob.master.R).shape == (2, 2)
+    assert isinstance(Scenario(), Scenario)

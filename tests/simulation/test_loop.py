@@ -1,0 +1,110 @@
+"""The closed loop: determinism, causality, divergence handling, every preset runs."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from teleobs.observers import OBSERVERS
+from teleobs.scenarios import load_scenario, preset_ids
+from teleobs.simulation import SIGNALS, Trajectory, build, init, simulate, step
+from teleobs.simulation.runner import check_settled
+
+
+def _short(pid="paper/noise", **kw):
+    return load_scenario(pid, {"duration": 0.1, **kw})
+
+
+def test_same_seed_same_run_bit_for_bit():
+    a, b = simulate(_short(seed=3)), simulate(_short(seed=3))
+    for name in SIGNALS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_different_seed_different_noise():
+    a, b = simulate(_short(seed=3)), simulate(_short(seed=4))
+    assert not np.array_equal(a.y_m, b.y_m)
+
+
+def test_seed_argument_overrides_scenario_seed():
+    a = simulate(_short(seed=3))
+    b = simulate(_short(seed=0), seed=3)
+    np.testing.assert_array_equal(a.f_e_hat, b.f_e_hat)
+    assert b.seed == 3
+
+
+def test_controllers_never_see_the_true_force():
+    """At the first sample the observers know nothing of the forces yet: torques must not
+    depend on how hard the environment or the operator actually push."""
+    soft = build(load_scenario("paper/nominal"))
+    hard = build(load_scenario("paper/nominal", {"environment.stiffness": 500.0,
+                                                 "operator.amplitude": [50.0, -50.0]}))
+    rng = np.random.default_rng(0)
+    _, rec_soft = step(soft, init(soft), rng)
+    _, rec_hard = step(hard, init(hard), rng)
+    assert not np.allclose(rec_soft.f_e, rec_hard.f_e)
+    np.testing.assert_array_equal(rec_soft.tau_m, rec_hard.tau_m)
+    np.testing.assert_array_equal(rec_soft.tau_s, rec_hard.tau_s)
+
+
+def test_record_layout_and_units():
+    sc = _short()
+    tr = simulate(sc)
+    n = int(round(sc.duration / sc.dt)) + 1
+    assert tr.n_steps == n
+    np.testing.assert_allclose(tr.t, np.arange(n) * sc.dt)
+    for name in SIGNALS:
+        if name != "t":
+            assert getattr(tr, name).shape == (n, 2), name
+    # recorded true force is the environment's law at the recorded slave position
+    np.testing.assert_allclose(tr.f_e, 5.0 * (tr.z_s - 1.0), rtol=1e-12)
+    np.testing.assert_allclose(tr.f_h[:, 0], 2.0 * (1 - np.exp(-2 * tr.t) * (1 + 2 * tr.t)))
+
+
+@pytest.mark.parametrize("observer", sorted(OBSERVERS))
+@pytest.mark.parametrize("pid", preset_ids())
+def test_every_preset_runs_with_every_observer(pid, observer):
+    tr = simulate(load_scenario(pid, {"duration": 0.3, "observer": observer}))
+    assert tr.status in ("ok", "unsettled", "diverged")
+    for name in SIGNALS:
+        assert np.all(np.isfinite(getattr(tr, name)))
+    if tr.status != "diverged":
+        assert tr.n_steps == 301
+    else:
+        assert tr.t_diverged is not None and tr.reason
+        assert tr.n_steps == int(round(tr.t_diverged / tr.dt))
+
+
+def test_divergence_stops_cleanly():
+    # a tenfold slave gain with a 10 ms sample period cannot be stable
+    sc = load_scenario("paper/nominal", {"duration": 2.0, "dt": 1e-2,
+                                         "controller.slave.K_sp": [40000.0, 40000.0]})
+    tr = simulate(sc)
+    assert tr.status == "diverged"
+    assert 0 < tr.t_diverged < 2.0 and tr.reason
+    assert tr.n_steps == int(round(tr.t_diverged / sc.dt))
+    for name in SIGNALS:
+        assert np.all(np.isfinite(getattr(tr, name)))
+
+
+def test_trajectory_save_load_round_trip(tmp_path):
+    tr = simulate(_short())
+    tr.save(tmp_path / "t.npz")
+    back = Trajectory.load(tmp_path / "t.npz")
+    for f in dataclasses.fields(tr):
+        a, b = getattr(tr, f.name), getattr(back, f.name)
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+        else:
+            assert a == b, f.name
+
+
+def test_settling_judged_on_the_final_window():
+    t = np.arange(0, 5.0, 1e-3)
+    f_h = np.full((t.size, 2), 2.0)
+    f_e = f_h.copy()
+    f_e[t < 3.5] = 9.0  # far off early on does not matter
+    assert check_settled(t, f_h, f_e, 1.0, 0.03) is None
+    f_e[:, 1] += 0.07  # 3.5% of 2 N on axis 2
+    why = check_settled(t, f_h, f_e, 1.0, 0.03)
+    assert why is not None and "axis 2" in why and "3.5%" in why
