@@ -14,7 +14,12 @@ from .metrics import compute_metrics
 from .model import ManipulatorModel, Planar2R
 from .observers import OBSERVERS, ExtendedActiveObserver, NicosiaObserver
 from .scenarios import (
-    Scenario, ScenarioError, dump_scenario, load_scenario, override, preset_ids,
+    Scenario,
+    ScenarioError,
+    dump_scenario,
+    load_scenario,
+    override,
+    preset_ids,
 )
 from .simulation import Trajectory, build, simulate
 

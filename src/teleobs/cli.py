@@ -22,7 +22,12 @@ from . import __version__
 from .metrics import compute_metrics, finite_or_none
 from .observers import OBSERVERS
 from .scenarios import (
-    ScenarioError, dump_scenario, load_scenario, parse_override, preset_ids, scenario_keys,
+    ScenarioError,
+    dump_scenario,
+    load_scenario,
+    parse_override,
+    preset_ids,
+    scenario_keys,
 )
 from .simulation import Trajectory, simulate
 

@@ -92,7 +92,8 @@ def test_gravity_is_gradient_of_potential(model, rng):
 
         def potential(qq, theta=theta):
             p1 = l1 * np.array([np.cos(qq[0]), np.sin(qq[0])])
-            return -(theta[0] / l1**2) * gw @ p1 - (theta[1] / l2**2) * gw @ model.forward_kinematics(qq)
+            p2 = model.forward_kinematics(qq)
+            return -(theta[0] / l1**2) * gw @ p1 - (theta[1] / l2**2) * gw @ p2
 
         grad = _fd(lambda qq: np.atleast_1d(potential(qq)), q)[0]
         np.testing.assert_allclose(model.gravity(q, theta), grad, atol=1e-7)

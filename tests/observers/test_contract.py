@@ -3,17 +3,16 @@
 import numpy as np
 import pytest
 
-from teleobs.observers import OBSERVERS, check_observer
+from teleobs.observers import DISCRETISATIONS, OBSERVERS, check_observer
 from teleobs.scenarios import load_scenario
 from teleobs.simulation.build import build_model, build_observer
 
+CASES = [("eaob", d) for d in DISCRETISATIONS] + [(n, "cd-ekf") for n in OBSERVERS if n != "eaob"]
 
-@pytest.mark.parametrize("disc", ["kalman-bucy", "cd-ekf", "discrete"])
+
 @pytest.mark.parametrize("side", ["master", "slave"])
-@pytest.mark.parametrize("name", sorted(OBSERVERS))
+@pytest.mark.parametrize("name, disc", CASES)
 def test_observer_conforms(name, side, disc):
-    if name != "eaob" and disc != "kalman-bucy":
-        pytest.skip("discretisation applies to the EAOB only")
     sc = load_scenario("paper/noise", {"observer": name, "eaob.discretisation": disc})
     model = build_model(sc)
     obs = build_observer(sc, model, side)

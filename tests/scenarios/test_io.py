@@ -7,8 +7,15 @@ import numpy as np
 import pytest
 
 from teleobs.scenarios import (
-    Scenario, ScenarioError, dump_scenario, load_scenario, override, parse_override, preset_ids,
-    scenario_from_dict, scenario_keys,
+    Scenario,
+    ScenarioError,
+    dump_scenario,
+    load_scenario,
+    override,
+    parse_override,
+    preset_ids,
+    scenario_from_dict,
+    scenario_keys,
 )
 
 PAPER = ["paper/both", "paper/noise", "paper/nominal", "paper/params"]
@@ -114,6 +121,7 @@ BAD = [
     ({"environment.stifness": 3.0}, "environment.stifness", "did you mean 'environment.stiffness'"),
     ({"controller.master.K_mc": [1, 2, 3]}, "controller.master.K_mc", "expected 2 numbers"),
     ({"robot": 3}, "robot", "expected a table"),
+    ({"duration": 1e6, "dt": 1e-6}, "duration", "more than the"),
 ]
 
 

@@ -33,8 +33,8 @@ def check_observer(observer: ForceObserver, q0: Vector, dt: float, n_task: int, 
         state = observer.init(q0.copy(), np.zeros(n), 0.0)
         out = []
         for k in range(steps):
-            meas = Measurement(k * dt, q0 + 0.01 * np.sin(k * dt * 7.0) + 1e-4 * rng.standard_normal(n),
-                               np.sin(k * dt * np.arange(1, n + 1) * 3.0))
+            y = q0 + 0.01 * np.sin(k * dt * 7.0) + 1e-4 * rng.standard_normal(n)
+            meas = Measurement(k * dt, y, np.sin(k * dt * np.arange(1, n + 1) * 3.0))
             kept_meas = copy.deepcopy(meas)
             kept_state = copy.deepcopy(state)
             new_state, est = observer.step(state, meas)

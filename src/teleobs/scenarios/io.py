@@ -20,6 +20,8 @@ import numpy as np
 
 from .config import Scenario, dimensions
 
+MAX_SAMPLES = 1e8  # a run's arrays must fit in memory (~21 signals × 2 × 8 bytes a sample)
+
 
 class ScenarioError(ValueError):
     """A scenario value or file that cannot be used; the message is one line."""
@@ -75,11 +77,15 @@ def scenario_from_dict(data: dict[str, Any], overrides: dict[str, Any] | None = 
     robot_data = data.get("robot", {})
     robot = _build(type(Scenario().robot), robot_data if isinstance(robot_data, dict) else {},
                    "robot.", {"n": 2, "m": 2, "p": 2, "nx": 8})
-    return _build(Scenario, data, "", dimensions(robot))
+    sc = _build(Scenario, data, "", dimensions(robot))
+    if sc.duration / sc.dt > MAX_SAMPLES:
+        raise ScenarioError(f"duration = {sc.duration:g}: {sc.duration / sc.dt:.3g} samples at "
+                            f"dt = {sc.dt:g} s, more than the {MAX_SAMPLES:.0e} a run may hold")
+    return sc
 
 
 def parse_override(text: str) -> tuple[str, Any]:
-    """``"a.b=VALUE"`` with VALUE in TOML syntax (``[1.5, 1.0]``, ``2e-3``, ``true``) or bare text."""
+    """``"a.b=VALUE"``, VALUE in TOML syntax (``[1.5, 1.0]``, ``2e-3``, ``true``) or bare text."""
     key, sep, raw = text.partition("=")
     key, raw = key.strip(), raw.strip()
     if not sep or not key:

@@ -9,7 +9,11 @@ from ..controllers import MasterForceController, MasterGains, SlaveGains, SlaveP
 from ..interaction import FilteredStep, Spring
 from ..model import Planar2R
 from ..observers import (
-    EaobSettings, ExtendedActiveObserver, ForceObserver, NicosiaObserver, NicosiaSettings,
+    EaobSettings,
+    ExtendedActiveObserver,
+    ForceObserver,
+    NicosiaObserver,
+    NicosiaSettings,
 )
 from ..plant import PositionSensor, RobotPlant
 from ..scenarios import Scenario

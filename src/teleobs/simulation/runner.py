@@ -70,7 +70,8 @@ def simulate(sc: Scenario, seed: int | None = None,
         for k in range(n_steps):
             try:
                 state, rec = step(system, state, rng)
-            except (np.linalg.LinAlgError, ZeroDivisionError, OverflowError) as exc:
+            except (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, ValueError) as exc:
+                # math.sin(inf) and friends: the state has already blown up
                 status, t_div, reason = "diverged", k * sc.dt, f"{type(exc).__name__}: {exc}"
                 break
             why = check_health(rec, sc.limits.max_speed)
