@@ -4,6 +4,7 @@
     teleobs keys
     teleobs run SCENARIO|FILE.toml [--observer eaob|nicosia] [--seed N] [--set KEY=VALUE]...
                 --out DIR [--force]
+    teleobs reproduce --out DIR [--seeds N] [--jobs J] [--duration S] [--force]
 
 Exit codes: 0 a completed simulation (also one that diverged: that is a result), 2 bad input.
 """
@@ -49,7 +50,36 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, type=Path, help="output directory (must not exist, "
                      "unless --force)")
     run.add_argument("--force", action="store_true", help="replace an existing output directory")
+    rep = sub.add_parser("reproduce", help="the paper's study: figures, claims, report.html")
+    rep.add_argument("--out", required=True, type=Path, help="output directory")
+    rep.add_argument("--seeds", type=_positive_int, default=10,
+                     help="seeds of the noisy presets (default 10)")
+    rep.add_argument("--jobs", type=_positive_int, default=None,
+                     help="worker processes (default: all cores)")
+    rep.add_argument("--duration", type=_positive_float, default=10.0,
+                     help="length of each run in s (default 10)")
+    rep.add_argument("--force", action="store_true", help="replace an existing output directory")
     return p
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
 
 
 def _fail(message: str) -> int:
@@ -136,6 +166,22 @@ def _summary(name: str, traj: Trajectory, m: dict[str, Any], out: Path) -> None:
     print(f"wrote {out}/trajectory.npz, scenario.toml, metrics.json")
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Re-create the paper's study into ``--out``."""
+    from .report import reproduce
+
+    if args.out.exists() and not args.force:
+        return _fail(f"--out {str(args.out)!r} already exists (use --force to replace it)")
+    result = reproduce(args.out, seeds=args.seeds, jobs=args.jobs, duration=args.duration,
+                       force=args.force)
+    print(f"{result['passed']} of {len(result['claims'])} claims pass "
+          f"({result['seconds']:.0f} s):")
+    for c in result["claims"]:
+        print(f"  {c['id']} {'pass' if c['passed'] else 'FAIL'}  {c['case']}: {c['claim']}")
+    print(f"wrote {args.out}/report.html, claims.md, metrics.md, discretisation.md, figures")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``teleobs`` console script."""
     args = _parser().parse_args(argv)
@@ -144,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_list()
         if args.command == "keys":
             return cmd_keys()
+        if args.command == "reproduce":
+            return cmd_reproduce(args)
         return cmd_run(args)
     except ScenarioError as exc:
         return _fail(str(exc))

@@ -7,7 +7,7 @@ Per task axis, over the whole run and over its second half (``t ≥ duration / 2
 - ``f_e_estimation_rms``: RMS of ``f_e − f̂_e`` (N);
 - ``position_tracking_rms``: RMS of ``Z_m − Z_s`` (m), master–slave task-space error.
 
-Plus the final ``θ̂`` of each side, the final true and estimated forces, and the outcome. For a
+Plus the initial and final ``θ̂`` of each side, the final true and estimated forces, and the outcome. For a
 diverged run the scores cover the samples before the divergence; a window with no sample
 scores ``null``.
 """
@@ -51,6 +51,9 @@ def compute_metrics(traj: Trajectory) -> dict[str, Any]:
     for name, (a, b) in ERRORS.items():
         err = getattr(traj, a) - getattr(traj, b)
         out[name] = {"whole": rms(err), "second_half": rms(err[second])}
+    if traj.n_steps:
+        out["initial_theta_m_hat"] = traj.theta_m_hat[0].tolist()
+        out["initial_theta_s_hat"] = traj.theta_s_hat[0].tolist()
     last = -1 if traj.n_steps else None
     for name in ("theta_m_hat", "theta_s_hat", "f_h", "f_e", "f_h_hat", "f_e_hat", "z_s"):
         out[f"final_{name}"] = (getattr(traj, name)[last].tolist() if last is not None

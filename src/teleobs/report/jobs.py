@@ -1,0 +1,121 @@
+"""Many independent runs in worker processes, collected by key (results never depend on ``jobs``).
+
+Each `RunSpec` is complete: preset, observer, seed and overrides; a run is re-run alone with
+``teleobs run PRESET --observer OBS --seed SEED --set KEY=VALUE ...``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..metrics import compute_metrics
+from ..scenarios import load_scenario
+from ..simulation import Trajectory, simulate
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: ``teleobs run preset --observer observer --seed seed --set k=v ...``."""
+
+    preset: str
+    observer: str
+    seed: int = 0
+    changes: tuple[tuple[str, Any], ...] = ()
+    keep_trajectory: bool = False
+
+    @property
+    def key(self) -> str:
+        """A unique, readable id."""
+        extra = " ".join(f"{k}={v}" for k, v in self.changes)
+        return f"{self.preset} {self.observer} seed={self.seed} {extra}".strip()
+
+    def command(self) -> str:
+        """The command line that re-runs this one alone."""
+        sets = " ".join(f"--set {k}={_cli_value(v)}" for k, v in self.changes)
+        return (f"teleobs run {self.preset} --observer {self.observer} --seed {self.seed} "
+                f"{sets} --out DIR").replace("  ", " ")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A run's metrics (as in ``metrics.json``), its trajectory if kept, and its wall time."""
+
+    spec: RunSpec
+    metrics: dict[str, Any]
+    trajectory: Trajectory | None = field(default=None, repr=False)
+    seconds: float = 0.0
+
+
+def _cli_value(v: Any) -> str:
+    if isinstance(v, list | tuple):
+        return "[" + ",".join(str(x) for x in v) + "]"
+    return str(v)
+
+
+def execute(spec: RunSpec) -> RunResult:
+    """Run one spec (in whatever process calls it)."""
+    sc = load_scenario(spec.preset, {**dict(spec.changes), "observer": spec.observer,
+                                     "seed": spec.seed})
+    start = time.perf_counter()
+    traj = simulate(sc)
+    seconds = time.perf_counter() - start
+    return RunResult(spec, compute_metrics(traj), traj if spec.keep_trajectory else None,
+                     seconds)
+
+
+def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
+            progress: Callable[[int, int, str], None] | None = None) -> dict[str, RunResult]:
+    """Run every spec, ``jobs`` worker processes at a time (all cores by default)."""
+    specs = list(specs)
+    keys = [s.key for s in specs]
+    if len(set(keys)) != len(keys):
+        raise ValueError("duplicate run specs")
+    jobs = jobs or os.cpu_count() or 1
+    results: dict[str, RunResult] = {}
+    if jobs == 1:
+        for i, spec in enumerate(specs):
+            results[spec.key] = execute(spec)
+            if progress:
+                progress(i + 1, len(specs), spec.key)
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(execute, s): s for s in specs}
+            for i, fut in enumerate(as_completed(futures)):
+                res = fut.result()
+                results[res.spec.key] = res
+                if progress:
+                    progress(i + 1, len(specs), res.spec.key)
+    return {k: results[k] for k in keys}
+
+
+class ProgressBar:
+    """A one-line progress bar on a terminal; silent when stderr is not one."""
+
+    def __init__(self, label: str, stream: Any = None):
+        self.stream = stream or sys.stderr
+        self.label = label
+        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.start = time.perf_counter()
+
+    def __call__(self, done: int, total: int, what: str) -> None:
+        """Redraw after ``done`` of ``total``."""
+        if not self.enabled:
+            return
+        width = 30
+        fill = int(width * done / total)
+        elapsed = time.perf_counter() - self.start
+        line = (f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} "
+                f"{elapsed:5.0f} s  {what[:40]:<40}")
+        self.stream.write(line)
+        if done == total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+__all__ = ["ProgressBar", "RunResult", "RunSpec", "execute", "run_all"]

@@ -1,0 +1,167 @@
+"""``teleobs reproduce``: the paper's whole simulation study, its figures, claims and a report.
+
+Runs (each a `RunSpec`, re-runnable alone with ``teleobs run``):
+
+- the 4 presets × 2 observers for ``duration`` s: seed 0 for the noise-free presets, seeds
+  ``0 … seeds−1`` for the noisy ones (figures use seed 0);
+- ``paper/params`` with the EAOB for ``2 × duration`` s, for C2's parameter convergence;
+- the discretisation study: the EAOB presets with every EAOB discretisation at the paper's
+  1 ms, and all presets with both observers at 0.1 ms (seed 0; at 0.1 ms one RK4 step per
+  sample in the plant and the observers, a finer step than the default two per 1 ms).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..metrics import finite_or_none
+from ..observers import DISCRETISATIONS
+from ..scenarios import load_scenario
+from . import figures
+from .claims import claims_markdown, evaluate
+from .html import markdown_table, page
+from .jobs import ProgressBar, RunResult, RunSpec, run_all
+from .tables import metrics_markdown, metrics_rows, study_markdown, to_csv
+
+OBSERVERS = ("eaob", "nicosia")
+NOISY = ("paper/noise", "paper/both")
+FINE_DT = 1e-4
+
+
+def plan(seeds: int, duration: float) -> list[RunSpec]:
+    """Every run of the study."""
+    base = (("duration", duration),)
+    specs = []
+    for pid in figures.PRESETS:
+        n = seeds if pid in NOISY else 1
+        for obs in OBSERVERS:
+            specs += [RunSpec(pid, obs, s, base, keep_trajectory=(s == 0)) for s in range(n)]
+    specs.append(RunSpec("paper/params", "eaob", 0, (("duration", 2 * duration),)))
+    for pid in figures.PRESETS:
+        for disc in DISCRETISATIONS:
+            if disc != load_scenario(pid).eaob.discretisation:
+                specs.append(RunSpec(pid, "eaob", 0, base + (("eaob.discretisation", disc),)))
+        for obs in OBSERVERS:
+            specs.append(RunSpec(pid, obs, 0, base + (
+                ("dt", FINE_DT), ("plant.substeps", 1), ("eaob.substeps", 1),
+                ("nicosia.substeps", 1))))
+    return specs
+
+
+def reproduce(out: Path, seeds: int = 10, jobs: int | None = None, duration: float = 10.0,
+              force: bool = False, quiet: bool = False) -> dict[str, Any]:
+    """Run the study and write ``out`` in one move; returns the claims as dicts."""
+    if out.exists() and not force:
+        raise FileExistsError(f"--out {str(out)!r} already exists (use --force to replace it)")
+    start = time.perf_counter()
+    specs = plan(seeds, duration)
+    progress = None if quiet else ProgressBar("reproduce")
+    results = run_all(specs, jobs, progress)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        claims = _write(tmp, specs, results, seeds, duration, time.perf_counter() - start, jobs)
+        if out.exists():
+            shutil.rmtree(out)
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return claims
+
+
+def _render(task: tuple[Path, str, tuple]) -> None:
+    """Draw and save one figure (runs in a worker process)."""
+    stem, _, args = task
+    fig = (figures.paper_figure(*args) if len(args) == 4 else figures.comparison_figure(*args))
+    figures.save(fig, stem)
+
+
+def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: int,
+           duration: float, seconds: float, jobs: int | None) -> dict[str, Any]:
+    base = (("duration", duration),)
+
+    def main_runs(pid: str, obs: str) -> list[RunResult]:
+        return [results[s.key] for s in specs
+                if s.preset == pid and s.observer == obs and s.changes == base]
+
+    def group(pid: str, obs: str) -> list[dict[str, Any]]:
+        return [r.metrics for r in main_runs(pid, obs)]
+
+    long_c2 = results[RunSpec("paper/params", "eaob", 0, (("duration", 2 * duration),)).key]
+    claims = evaluate(group, long_c2.metrics, 2 * duration, duration)
+    (d / "claims.json").write_text(json.dumps(finite_or_none([c.to_dict() for c in claims]),
+                                              indent=2) + "\n")
+    claims_md = claims_markdown(claims)
+    (d / "claims.md").write_text(claims_md)
+
+    groups = {(pid, obs): group(pid, obs) for pid in figures.PRESETS for obs in OBSERVERS}
+    rows = metrics_rows(groups)
+    (d / "metrics.csv").write_text(to_csv(rows))
+    metrics_md = metrics_markdown(rows)
+    (d / "metrics.md").write_text(metrics_md)
+
+    study = []
+    for pid in figures.PRESETS:
+        default = load_scenario(pid).eaob.discretisation
+        for disc in DISCRETISATIONS:
+            changes = base if disc == default else base + (("eaob.discretisation", disc),)
+            study.append((pid, "eaob", disc, 1e-3,
+                          results[RunSpec(pid, "eaob", 0, changes).key].metrics))
+        study.append((pid, "nicosia", "–", 1e-3, group(pid, "nicosia")[0]))
+        for obs in OBSERVERS:
+            spec = next(s for s in specs if s.preset == pid and s.observer == obs
+                        and ("dt", FINE_DT) in s.changes)
+            study.append((pid, obs, default if obs == "eaob" else "–", FINE_DT,
+                          results[spec.key].metrics))
+    study_md = study_markdown(study)
+    (d / "discretisation.md").write_text(study_md)
+
+    tasks = []
+    for pid in figures.PRESETS:
+        trajs = {obs: main_runs(pid, obs)[0].trajectory for obs in OBSERVERS}
+        for obs in OBSERVERS:
+            for side in ("master", "slave"):
+                n = figures.figure_number(pid, obs, side)
+                tasks.append((d / f"fig{n:02d}", figures.caption(pid, obs, side),
+                              (trajs[obs], pid, obs, side)))
+        tasks.append((d / f"compare_{pid.split('/')[1]}",
+                      f"{pid}: EAOB and Nicosia overlaid (seed 0).",
+                      (trajs["eaob"], trajs["nicosia"], pid)))
+    if jobs == 1:
+        list(map(_render, tasks))
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            list(pool.map(_render, tasks))
+    figs = sorted(((stem.with_suffix(".png"), cap) for stem, cap, _ in tasks),
+                  key=lambda f: f[0].name)
+
+    (d / "runs.json").write_text(json.dumps(finite_or_none(
+        [{"key": k, "command": r.spec.command(), "status": r.metrics["status"],
+          "seconds": round(r.seconds, 3)} for k, r in results.items()]), indent=2) + "\n")
+    passed = sum(c.passed for c in claims)
+    intro = (f"<p>teleobs {__version__}: the paper's simulation study re-run — {len(results)} "
+             f"runs of {duration:g} s (seed 0 for the noise-free cases, {seeds} seeds for the "
+             f"noisy ones) in {seconds:.0f} s of wall time. <b>{passed} of {len(claims)} claims "
+             f"pass.</b> Every run is listed with the command that repeats it in "
+             f"<code>runs.json</code>.</p>")
+    sections = [
+        ("Claims", markdown_table(claims_md, "claims")),
+        ("Metrics (second half of each run, mean ± 95% interval over seeds)",
+         markdown_table(metrics_md, "metrics")),
+        ("Discretisation study (seed 0; worse axis)", markdown_table(study_md,
+                                                                    "discretisation")),
+    ]
+    (d / "report.html").write_text(page("teleobs: reproducing the EAOB paper", intro, sections,
+                                        figs), encoding="utf-8")
+    return {"claims": [c.to_dict() for c in claims], "passed": passed, "seconds": seconds}
+
+
+__all__ = ["plan", "reproduce"]
