@@ -28,6 +28,6 @@ def test_key_table_matches_teleobs_keys(capsys):
 
 def test_readme_names_the_two_commands():
     text = README.read_text()
-    assert 'pip install -e ".[test]" && teleobs run paper/nominal --out runs/nominal' in text
+    assert 'pip install -e ".[test]" && teleobs reproduce --out runs/paper' in text
     assert "python -m pytest" in text
     assert "python -m pytest" in (README.parent / ".ci" / "run").read_text()

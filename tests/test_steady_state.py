@@ -1,9 +1,9 @@
 """The steady state is the physics: f_e → f_h, so Z_s → rest + f_h / k (20 s runs, EAOB).
 
-Runs in parallel worker processes (one 20 s run takes ~20 s of one core).
+The variations below settle robustly: the same outcome when q0 is moved by 1e-12 … 1e-6 rad.
+Some set-ups are knife-edge instead (`environment.rest = [0.5, 0.8]`, `stiffness = 10`): a
+1e-12 rad change of q0 decides between settling and winding around (see the README).
 """
-
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -12,14 +12,15 @@ from teleobs import compute_metrics, load_scenario, simulate
 
 SETTLING = {
     "paper": {},
-    "rest": {"environment.rest": [0.5, 0.8]},
     "amplitude": {"operator.amplitude": [1.0, -1.0]},
+    "amplitude-2": {"operator.amplitude": [1.5, 1.0]},
+    "soft": {"environment.stiffness": 2.0, "operator.amplitude": [0.5, 0.5]},
     "all-three": {"environment.stiffness": 20.0, "environment.rest": [1.2, 0.3],
                   "operator.amplitude": [2.0, 4.0]},
 }
-# k = 10 N/m doubles the initial spring force (10, −10) N: the slave is thrown off before the
-# slow force estimates catch up and the joint-space force law winds the arms around.
-NOT_SETTLING = {"stiffness-10": {"environment.stiffness": 10.0}}
+# k = 3 N/m puts rest + f_h/k at (1.67, 1.67) m, 2.36 m away: beyond the 2 m reach, so the
+# contact force can never meet the operator's.
+NOT_SETTLING = {"unreachable": {"environment.stiffness": 3.0}}
 
 
 def _run(args):
@@ -33,8 +34,7 @@ def _run(args):
 def runs():
     jobs = {name: ("paper/nominal", ch) for name, ch in {**SETTLING, **NOT_SETTLING}.items()}
     jobs["params"] = ("paper/params", {})
-    with ProcessPoolExecutor(2) as pool:
-        return dict(zip(jobs, pool.map(_run, jobs.values()), strict=True))
+    return {name: _run(job) for name, job in jobs.items()}
 
 
 @pytest.mark.slow

@@ -31,6 +31,7 @@ from .scenarios import (
     scenario_keys,
 )
 from .simulation import Trajectory, simulate
+from .simulation.runner import ENGINES
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -50,6 +51,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, type=Path, help="output directory (must not exist, "
                      "unless --force)")
     run.add_argument("--force", action="store_true", help="replace an existing output directory")
+    run.add_argument("--engine", choices=ENGINES, default="fast", help="compiled twin (default) "
+                     "or the readable reference implementation")
     rep = sub.add_parser("reproduce", help="the paper's study: figures, claims, report.html")
     rep.add_argument("--out", required=True, type=Path, help="output directory")
     rep.add_argument("--seeds", type=_positive_int, default=10,
@@ -59,6 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--duration", type=_positive_float, default=10.0,
                      help="length of each run in s (default 10)")
     rep.add_argument("--force", action="store_true", help="replace an existing output directory")
+    rep.add_argument("--engine", choices=ENGINES, default="fast", help="as for run")
     return p
 
 
@@ -119,7 +123,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         return _fail(f"--out {str(out)!r} already exists (use --force to replace it)")
     if out.exists() and not out.is_dir():
         return _fail(f"--out {str(out)!r} is not a directory")
-    traj = simulate(sc)
+    traj = simulate(sc, engine=args.engine)
     metrics = compute_metrics(traj)
     _write_atomically(out, traj, dump_scenario(sc), metrics, args.force)
     _summary(sc.name, traj, metrics, out)
@@ -173,7 +177,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.force:
         return _fail(f"--out {str(args.out)!r} already exists (use --force to replace it)")
     result = reproduce(args.out, seeds=args.seeds, jobs=args.jobs, duration=args.duration,
-                       force=args.force)
+                       force=args.force, engine=args.engine)
     print(f"{result['passed']} of {len(result['claims'])} claims pass "
           f"({result['seconds']:.0f} s):")
     for c in result["claims"]:

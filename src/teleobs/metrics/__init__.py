@@ -7,9 +7,9 @@ Per task axis, over the whole run and over its second half (``t ≥ duration / 2
 - ``f_e_estimation_rms``: RMS of ``f_e − f̂_e`` (N);
 - ``position_tracking_rms``: RMS of ``Z_m − Z_s`` (m), master–slave task-space error.
 
-Plus the initial and final ``θ̂`` of each side, the final true and estimated forces, and the outcome. For a
-diverged run the scores cover the samples before the divergence; a window with no sample
-scores ``null``.
+Plus the initial and final ``θ̂`` of each side, the final true and estimated forces, and the
+outcome. For a diverged run the scores cover the samples before the divergence; a window with
+no sample scores ``null``.
 """
 
 from __future__ import annotations

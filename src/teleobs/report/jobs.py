@@ -28,6 +28,7 @@ class RunSpec:
     seed: int = 0
     changes: tuple[tuple[str, Any], ...] = ()
     keep_trajectory: bool = False
+    engine: str = "fast"
 
     @property
     def key(self) -> str:
@@ -63,7 +64,7 @@ def execute(spec: RunSpec) -> RunResult:
     sc = load_scenario(spec.preset, {**dict(spec.changes), "observer": spec.observer,
                                      "seed": spec.seed})
     start = time.perf_counter()
-    traj = simulate(sc)
+    traj = simulate(sc, engine=spec.engine)
     seconds = time.perf_counter() - start
     return RunResult(spec, compute_metrics(traj), traj if spec.keep_trajectory else None,
                      seconds)
@@ -78,6 +79,9 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
         raise ValueError("duplicate run specs")
     jobs = jobs or os.cpu_count() or 1
     results: dict[str, RunResult] = {}
+    if specs and any(s.engine == "fast" for s in specs):
+        # compile (or load from the cache) once here: forked workers inherit it
+        execute(RunSpec(specs[0].preset, specs[0].observer, 0, (("duration", 0.002),)))
     if jobs == 1:
         for i, spec in enumerate(specs):
             results[spec.key] = execute(spec)

@@ -12,6 +12,7 @@ Runs (each a `RunSpec`, re-runnable alone with ``teleobs run``):
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import tempfile
@@ -35,8 +36,13 @@ NOISY = ("paper/noise", "paper/both")
 FINE_DT = 1e-4
 
 
-def plan(seeds: int, duration: float) -> list[RunSpec]:
+def plan(seeds: int, duration: float, engine: str = "fast") -> list[RunSpec]:
     """Every run of the study."""
+    specs = [dataclasses.replace(s, engine=engine) for s in _plan(seeds, duration)]
+    return specs
+
+
+def _plan(seeds: int, duration: float) -> list[RunSpec]:
     base = (("duration", duration),)
     specs = []
     for pid in figures.PRESETS:
@@ -56,12 +62,12 @@ def plan(seeds: int, duration: float) -> list[RunSpec]:
 
 
 def reproduce(out: Path, seeds: int = 10, jobs: int | None = None, duration: float = 10.0,
-              force: bool = False, quiet: bool = False) -> dict[str, Any]:
+              force: bool = False, quiet: bool = False, engine: str = "fast") -> dict[str, Any]:
     """Run the study and write ``out`` in one move; returns the claims as dicts."""
     if out.exists() and not force:
         raise FileExistsError(f"--out {str(out)!r} already exists (use --force to replace it)")
     start = time.perf_counter()
-    specs = plan(seeds, duration)
+    specs = plan(seeds, duration, engine)
     progress = None if quiet else ProgressBar("reproduce")
     results = run_all(specs, jobs, progress)
     out.parent.mkdir(parents=True, exist_ok=True)

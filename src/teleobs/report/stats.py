@@ -29,7 +29,8 @@ class Summary:
             if self.half_width is not None and self.n > 1:
                 part += f" ± {self.half_width[i] * scale:.{digits}g}"
             parts.append(part)
-        extra = f" ({self.missing} of {self.n + self.missing} runs diverged)" if self.missing else ""
+        total = self.n + self.missing
+        extra = f" ({self.missing} of {total} runs diverged)" if self.missing else ""
         return ", ".join(parts) + (f" {unit}" if unit else "") + extra
 
 

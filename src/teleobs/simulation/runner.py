@@ -48,8 +48,11 @@ def check_settled(t: np.ndarray, f_h: np.ndarray, f_e: np.ndarray, window: float
     return None
 
 
-def simulate(sc: Scenario, seed: int | None = None,
-             system: TeleopSystem | None = None) -> Trajectory:
+ENGINES = ("fast", "reference")
+
+
+def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None = None,
+             engine: str = "fast") -> Trajectory:
     """Simulate ``sc`` (with ``seed`` replacing ``sc.seed`` if given).
 
     ``status`` is ``"ok"`` (completed and settled), ``"unsettled"`` (completed, but the contact
@@ -59,6 +62,16 @@ def simulate(sc: Scenario, seed: int | None = None,
     """
     if seed is not None:
         sc = dataclasses.replace(sc, seed=seed)
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    if engine == "fast" and system is None:
+        from ..fast import run_fast
+
+        try:
+            arrays, status, t_div, reason = run_fast(sc)
+        except Exception:  # noqa: BLE001 - e.g. a singular solve: let the reference say why
+            return simulate(sc, system=system, engine="reference")
+        return _finish(sc, arrays, status, t_div, reason)
     system = system or build(sc)
     rng = np.random.default_rng(sc.seed)
     n_steps = int(math.floor(sc.duration / sc.dt + 1e-9)) + 1
@@ -87,6 +100,11 @@ def simulate(sc: Scenario, seed: int | None = None,
             k = n_steps
     arrays = {name: col[:k] for name, col in columns.items()} if columns else {
         name: np.empty((0,) if name == "t" else (0, 2)) for name in SIGNALS}
+    return _finish(sc, arrays, status, t_div, reason)
+
+
+def _finish(sc: Scenario, arrays: dict[str, np.ndarray], status: str, t_div: float | None,
+            reason: str | None) -> Trajectory:
     if status == "ok":
         why = check_settled(arrays["t"], arrays["f_h"], arrays["f_e"], sc.limits.settle_window,
                             sc.limits.settle_tolerance)

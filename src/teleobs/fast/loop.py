@@ -1,0 +1,323 @@
+"""The whole closed loop of `teleobs.simulation.system.step` compiled with numba, for the
+paper's 2-DOF arm. Same order of operations as the readable reference, which stays the truth:
+`tests/fast/test_equivalence.py` holds the two together on every preset.
+
+Parameter vectors (float64 arrays; numba has no dataclasses):
+
+- ``geo = [l1, l2, gx, gy]``;
+- ``theta`` true θ; ``q0``, ``v0``;
+- ``agents = [A1, A2, ω, k, rest1, rest2]`` (operator step, environment spring);
+- observers: ``kind`` 0 EAOB, 1 Nicosia; EAOB ``disc`` 0 kalman-bucy, 1 cd-ekf, 2 discrete;
+- gains as 2×2 matrices, covariances as 8×8 / 2×2 matrices.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .planar2r import accel, fk, gravity_dq, inverse_dynamics, jacobian, jtd, mat2, regressor
+
+# signal order of the record columns (as `teleobs.simulation.trajectory.SIGNALS`, without t)
+N_SIG = 20
+
+
+@njit(cache=True)
+def eaob_drift_jac(x, tau, sign, geo):
+    """Drift (17a) and its Jacobian (19); mirrors `ExtendedActiveObserver.drift_and_jacobian`."""
+    l1, l2, gx, gy = geo[0], geo[1], geo[2], geo[3]
+    q1, q2, v1, v2, f1, f2, t1, t2 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
+    j11, j12, j21, j22 = jacobian(q1, q2, l1, l2)
+    tau1 = tau[0] + sign * (j11 * f1 + j21 * f2)
+    tau2 = tau[1] + sign * (j12 * f1 + j22 * f2)
+    a1, a2, i11, i12, i22 = accel(q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2, gx, gy)
+    rho = l1 / l2
+    h = rho * t2 * math.sin(q2)
+    dh = rho * t2 * math.cos(q2)
+    g11, g12, g21, g22 = gravity_dq(q1, q2, t1, t2, l1, l2, gx, gy)
+    n12 = -h * (2.0 * a1 + a2) - dh * (2.0 * v1 * v2 + v2 * v2) + g12
+    n22 = -h * a1 + dh * v1 * v1 + g22
+    w11, w12, w21 = -2.0 * h * v2, -2.0 * h * (v1 + v2), 2.0 * h * v1
+    y11, y12, y22 = regressor(q1, q2, v1, v2, a1, a2, l1, l2, gx, gy)
+    minv = mat2(i11, i12, i12, i22)
+    da_dq = -(minv @ mat2(g11, n12, g21, n22))
+    da_dv = -(minv @ mat2(w11, w12, w21, 0.0))
+    da_dth = -(minv @ mat2(y11, y12, 0.0, y22))
+    s_minv = sign * minv
+    d11, d22 = jtd(q1, q2, f1, f2, l1, l2)
+    F = np.zeros((8, 8))
+    F[0, 2] = 1.0
+    F[1, 3] = 1.0
+    F[2:4, 0:2] = da_dq + s_minv @ mat2(d11, d22, d22, d22)
+    F[2:4, 2:4] = da_dv
+    F[2:4, 4:6] = s_minv @ mat2(j11, j21, j12, j22)
+    F[2:4, 6:8] = da_dth
+    fx = np.zeros(8)
+    fx[0], fx[1], fx[2], fx[3] = v1, v2, a1, a2
+    return fx, F
+
+
+@njit(cache=True)
+def eaob_accel(x, tau, sign, geo):
+    """Model acceleration at ``x`` under ``tau`` (`ExtendedActiveObserver.drift`)."""
+    l1, l2, gx, gy = geo[0], geo[1], geo[2], geo[3]
+    j11, j12, j21, j22 = jacobian(x[0], x[1], l1, l2)
+    tau1 = tau[0] + sign * (j11 * x[4] + j21 * x[5])
+    tau2 = tau[1] + sign * (j12 * x[4] + j22 * x[5])
+    a1, a2, _, _, _ = accel(x[0], x[1], x[2], x[3], tau1, tau2, x[6], x[7], l1, l2, gx, gy)
+    return a1, a2
+
+
+@njit(cache=True)
+def _pair_deriv(x, P, tau, sign, geo, Q, kb, y, HtRinv, H):
+    f, F = eaob_drift_jac(x, tau, sign, geo)
+    FP = F @ P
+    if kb:
+        PHtRinv = P @ HtRinv
+        return f + PHtRinv @ (y - H @ x), FP + FP.T + Q - PHtRinv @ (H @ P)
+    return f, FP + FP.T + Q
+
+
+@njit(cache=True)
+def eaob_step(x, P, dt, tau, y, sign, geo, Q, R, R_d, HtRinv, H, disc, substeps):
+    """One EAOB step (`ExtendedActiveObserver.step`); returns the new ``(x, P)``."""
+    kb = disc == 0
+    if dt > 0.0:
+        Qi = Q if disc != 2 else np.zeros((8, 8))
+        h = dt / substeps
+        for _ in range(substeps):
+            kx1, kp1 = _pair_deriv(x, P, tau, sign, geo, Qi, kb, y, HtRinv, H)
+            kx2, kp2 = _pair_deriv(x + 0.5 * h * kx1, P + 0.5 * h * kp1, tau, sign, geo, Qi,
+                                   kb, y, HtRinv, H)
+            kx3, kp3 = _pair_deriv(x + 0.5 * h * kx2, P + 0.5 * h * kp2, tau, sign, geo, Qi,
+                                   kb, y, HtRinv, H)
+            kx4, kp4 = _pair_deriv(x + h * kx3, P + h * kp3, tau, sign, geo, Qi, kb, y, HtRinv,
+                                   H)
+            x = x + (h / 6.0) * (kx1 + 2.0 * kx2 + 2.0 * kx3 + kx4)
+            P = P + (h / 6.0) * (kp1 + 2.0 * kp2 + 2.0 * kp3 + kp4)
+        P = 0.5 * (P + P.T)
+        if disc == 2:
+            P = P + Q
+    if not kb:
+        innovation = y - H @ x
+        PHt = P @ H.T
+        S = H @ PHt + R_d
+        K = np.linalg.solve(S, PHt.T).T
+        IKH = np.eye(8) - K @ H
+        P = IKH @ P @ IKH.T + K @ R_d @ K.T
+        x = x + K @ innovation
+        P = 0.5 * (P + P.T)
+    return x, P
+
+
+@njit(cache=True)
+def nicosia_accel(q, v, tau, e, K2, theta, geo):
+    """(20b) right-hand side."""
+    b = tau + K2 @ e
+    a1, a2, _, _, _ = accel(q[0], q[1], v[0], v[1], b[0], b[1], theta[0], theta[1], geo[0],
+                            geo[1], geo[2], geo[3])
+    return np.array([a1, a2])
+
+
+@njit(cache=True)
+def nicosia_rhs(xx, y, tau, K1, K2, theta, geo):
+    """(20) for the state ``[q̂, v̂]`` with the sample ``y`` held."""
+    e = y - xx[:2]
+    out = np.empty(4)
+    out[:2] = xx[2:] + K1 @ e
+    out[2:] = nicosia_accel(xx[:2], xx[2:], tau, e, K2, theta, geo)
+    return out
+
+
+@njit(cache=True)
+def nicosia_step(q, v, dt, tau, y, K1, K2, theta, geo, substeps):
+    """Integrate (20) over ``dt`` (`NicosiaObserver.step`)."""
+    if dt > 0.0:
+        xx = np.empty(4)
+        xx[:2], xx[2:] = q, v
+        h = dt / substeps
+        for _ in range(substeps):
+            k1 = nicosia_rhs(xx, y, tau, K1, K2, theta, geo)
+            k2 = nicosia_rhs(xx + (0.5 * h) * k1, y, tau, K1, K2, theta, geo)
+            k3 = nicosia_rhs(xx + (0.5 * h) * k2, y, tau, K1, K2, theta, geo)
+            k4 = nicosia_rhs(xx + h * k3, y, tau, K1, K2, theta, geo)
+            xx = xx + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return xx[:2].copy(), xx[2:].copy()
+    return q, v
+
+
+@njit(cache=True)
+def damped_inverse_transpose(J, b, threshold, damping):
+    """`observers.nicosia.damped_inverse_transpose`."""
+    sigma_min = np.linalg.svd(J)[1][-1]
+    lam2 = 0.0
+    if damping > 0.0 and sigma_min < threshold:
+        lam2 = damping ** 2 * (1.0 - (sigma_min / threshold) ** 2)
+    if lam2 == 0.0:
+        if sigma_min > 0.0:
+            return np.linalg.solve(J.T.copy(), b)
+        return np.full(2, np.nan)
+    return np.linalg.solve(J @ J.T + lam2 * np.eye(2), J @ b)
+
+
+@njit(cache=True)
+def agent_force(kind, t, z1, z2, agents):
+    """Operator (kind 0) or environment spring (kind 1) force."""
+    if kind == 0:
+        wt = agents[2] * max(t, 0.0)
+        s = 1.0 - math.exp(-wt) * (1.0 + wt)
+        return agents[0] * s, agents[1] * s
+    k = agents[3]
+    return k * (z1 - agents[4]), k * (z2 - agents[5])
+
+
+@njit(cache=True)
+def plant_accel(t, x, tau, sign, kind, agents, theta, geo):
+    """`RobotPlant.acceleration` as ``[v, a]``."""
+    l1, l2, gx, gy = geo[0], geo[1], geo[2], geo[3]
+    j11, j12, j21, j22 = jacobian(x[0], x[1], l1, l2)
+    z1, z2 = fk(x[0], x[1], l1, l2)
+    f1, f2 = agent_force(kind, t, z1, z2, agents)
+    tau1 = tau[0] + sign * (j11 * f1 + j21 * f2)
+    tau2 = tau[1] + sign * (j12 * f1 + j22 * f2)
+    a1, a2, _, _, _ = accel(x[0], x[1], x[2], x[3], tau1, tau2, theta[0], theta[1], l1, l2, gx,
+                            gy)
+    out = np.empty(4)
+    out[0], out[1], out[2], out[3] = x[2], x[3], a1, a2
+    return out
+
+
+@njit(cache=True)
+def plant_step(x, tau, t, dt, sign, kind, agents, theta, geo, substeps):
+    """`RobotPlant.step`: RK4 over ``[t, t + dt]`` with ``tau`` held."""
+    h = dt / substeps
+    for i in range(substeps):
+        ti = t + i * h
+        k1 = plant_accel(ti, x, tau, sign, kind, agents, theta, geo)
+        k2 = plant_accel(ti + 0.5 * h, x + (0.5 * h) * k1, tau, sign, kind, agents, theta, geo)
+        k3 = plant_accel(ti + 0.5 * h, x + (0.5 * h) * k2, tau, sign, kind, agents, theta, geo)
+        k4 = plant_accel(ti + h, x + h * k3, tau, sign, kind, agents, theta, geo)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+@njit(cache=True)
+def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_std,
+        obs_kind, disc, obs_substeps, theta0, eaob_Q, eaob_R, eaob_P0, eaob_f0,
+        nic_K1, nic_K2, nic_thr, nic_damp,
+        K_mc, K_mic, K_md, K_mp, K_sd, K_sp, max_speed):
+    """The loop of `simulation.system.step`, ``n_steps`` times; returns ``(rec, k, code, val)``.
+
+    ``rec`` (n_steps, 20, 2) holds the signals of `SIGNALS` after ``t`` in order; ``k`` the
+    number of good rows; ``code`` −1 (completed), ``0 … 19`` (that signal went non-finite), 20
+    (speed above the limit, ``val`` the speed), 21/22 (master/slave θ̂ ≤ 0). ``noise`` is
+    (n_steps, 2, 2) standard normals (master, slave), drawn as the reference draws them.
+    ``eaob_*``/``nic_*`` arrays carry the master in ``[0]`` and the slave in ``[1]``.
+    """
+    rec = np.empty((n_steps, N_SIG, 2))
+    signs = np.array([1.0, -1.0])
+    H = np.zeros((2, 8))
+    H[0, 0] = 1.0
+    H[1, 1] = 1.0
+    R_d = np.empty((2, 2, 2))
+    HtRinv = np.empty((2, 8, 2))
+    for s in range(2):
+        R_d[s] = eaob_R[s] / dt if disc == 1 else eaob_R[s]
+        HtRinv[s] = H.T @ np.linalg.inv(eaob_R[s])
+    # states: true arms, observer means/covariances, Nicosia (q̂, v̂), controller integral
+    xm = np.empty(4)
+    xm[:2], xm[2:] = q0, v0
+    xs = xm.copy()
+    X = np.empty((2, 8))
+    P = np.empty((2, 8, 8))
+    nq = np.empty((2, 2))
+    nv = np.empty((2, 2))
+    for s in range(2):
+        X[s, :2], X[s, 2:4], X[s, 4:6], X[s, 6:] = q0, v0, eaob_f0[s], theta0
+        P[s] = eaob_P0[s]
+        nq[s], nv[s] = q0, v0
+    integral = np.zeros(2)
+    tau_prev = np.zeros((2, 2))
+    t_obs = 0.0
+    l1, l2 = geo[0], geo[1]
+    for k in range(n_steps):
+        t = k * dt
+        # 1 sense
+        y = np.empty((2, 2))
+        y[0], y[1] = xm[:2].copy(), xs[:2].copy()
+        if noise_std > 0.0:
+            y[0] = xm[:2] + noise_std * noise[k, 0]
+            y[1] = xs[:2] + noise_std * noise[k, 1]
+        # 2 estimate: q̂, v̂, â, f̂, θ̂ per side
+        eq = np.empty((2, 2))
+        ev = np.empty((2, 2))
+        ea = np.empty((2, 2))
+        ef = np.empty((2, 2))
+        eth = np.empty((2, 2))
+        h_obs = t - t_obs
+        for s in range(2):
+            if obs_kind == 0:
+                X[s], P[s] = eaob_step(X[s].copy(), P[s].copy(), h_obs, tau_prev[s], y[s],
+                                       signs[s], geo, eaob_Q[s], eaob_R[s], R_d[s], HtRinv[s],
+                                       H, disc, obs_substeps)
+                eq[s], ev[s], ef[s], eth[s] = X[s, :2], X[s, 2:4], X[s, 4:6], X[s, 6:]
+                a1, a2 = eaob_accel(X[s], tau_prev[s], signs[s], geo)
+                ea[s, 0], ea[s, 1] = a1, a2
+            else:
+                nq[s], nv[s] = nicosia_step(nq[s].copy(), nv[s].copy(), h_obs, tau_prev[s],
+                                            y[s], nic_K1[s], nic_K2[s], theta0, geo,
+                                            obs_substeps)
+                e = y[s] - nq[s]
+                j11, j12, j21, j22 = jacobian(nq[s, 0], nq[s, 1], l1, l2)
+                ef[s] = signs[s] * damped_inverse_transpose(mat2(j11, j12, j21, j22),
+                                                            nic_K2[s] @ e, nic_thr, nic_damp)
+                ea[s] = nicosia_accel(nq[s], nv[s], tau_prev[s], e, nic_K2[s], theta0, geo)
+                eq[s], ev[s], eth[s] = nq[s], nv[s], theta0
+        t_obs = t
+        # 3 communicate (ideal) and 4 control
+        j11, j12, j21, j22 = jacobian(eq[0, 0], eq[0, 1], l1, l2)
+        jt = mat2(j11, j21, j12, j22)
+        err = jt @ (ef[0] - ef[1])
+        integral = integral + dt * err
+        q_f = K_mc @ err + K_mic @ integral
+        a_m = -K_md @ ev[0] + K_mp @ (q_f - eq[0])
+        t1, t2 = inverse_dynamics(eq[0, 0], eq[0, 1], ev[0, 0], ev[0, 1], a_m[0], a_m[1],
+                                  eth[0, 0], eth[0, 1], geo[0], geo[1], geo[2], geo[3])
+        tau_m = np.array([t1, t2]) - jt @ ef[0]
+        a_s = ea[0] + K_sd @ (ev[0] - ev[1]) + K_sp @ (eq[0] - eq[1])
+        t1, t2 = inverse_dynamics(eq[1, 0], eq[1, 1], ev[1, 0], ev[1, 1], a_s[0], a_s[1],
+                                  eth[1, 0], eth[1, 1], geo[0], geo[1], geo[2], geo[3])
+        j11, j12, j21, j22 = jacobian(eq[1, 0], eq[1, 1], l1, l2)
+        tau_s = np.array([t1, t2]) + mat2(j11, j21, j12, j22) @ ef[1]
+        # 6 record (before 5, which overwrites the state)
+        r = rec[k]
+        r[0], r[1], r[2], r[3] = xm[:2], xm[2:], xs[:2], xs[2:]
+        r[4], r[5] = y[0], y[1]
+        r[6], r[7], r[8], r[9] = eq[0], ev[0], eq[1], ev[1]
+        zm1, zm2 = fk(xm[0], xm[1], l1, l2)
+        zs1, zs2 = fk(xs[0], xs[1], l1, l2)
+        r[10, 0], r[10, 1], r[11, 0], r[11, 1] = zm1, zm2, zs1, zs2
+        fh1, fh2 = agent_force(0, t, zm1, zm2, agents)
+        fe1, fe2 = agent_force(1, t, zs1, zs2, agents)
+        r[12, 0], r[12, 1], r[13, 0], r[13, 1] = fh1, fh2, fe1, fe2
+        r[14], r[15], r[16], r[17] = ef[0], ef[1], eth[0], eth[1]
+        r[18], r[19] = tau_m, tau_s
+        # health, as `simulation.runner.check_health`
+        for i in range(N_SIG):
+            if not (np.isfinite(r[i, 0]) and np.isfinite(r[i, 1])):
+                return rec, k, i, 0.0
+        speed = max(np.abs(r[1]).max(), np.abs(r[3]).max(), np.abs(r[7]).max(),
+                    np.abs(r[9]).max())
+        if speed > max_speed:
+            return rec, k, 20, speed
+        if r[16, 0] <= 0.0 or r[16, 1] <= 0.0:
+            return rec, k, 21, 0.0
+        if r[17, 0] <= 0.0 or r[17, 1] <= 0.0:
+            return rec, k, 22, 0.0
+        # 5 actuate
+        xm = plant_step(xm, tau_m, t, dt, 1.0, 0, agents, theta, geo, plant_substeps)
+        xs = plant_step(xs, tau_s, t, dt, -1.0, 1, agents, theta, geo, plant_substeps)
+        tau_prev[0], tau_prev[1] = tau_m, tau_s
+    return rec, n_steps, -1, 0.0

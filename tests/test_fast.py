@@ -1,0 +1,56 @@
+"""The compiled twin (`teleobs.fast`) against the readable reference, run by run."""
+
+import numpy as np
+import pytest
+
+from teleobs import load_scenario, simulate
+from teleobs.observers import DISCRETISATIONS, OBSERVERS
+from teleobs.scenarios import preset_ids
+from teleobs.simulation import SIGNALS
+
+CASES = [(pid, "eaob", d) for pid in preset_ids() for d in DISCRETISATIONS] + [
+    (pid, obs, "cd-ekf") for pid in preset_ids() for obs in OBSERVERS if obs != "eaob"]
+
+
+@pytest.mark.parametrize("pid, observer, disc", CASES)
+def test_fast_engine_equals_reference(pid, observer, disc):
+    """Same status, same divergence time, every signal equal to round-off for 0.5 s.
+
+    The loop is high-gain: round-off differences (summation order inside small matrix
+    products) are amplified, so the tolerance is relative to each signal's scale.
+    """
+    # see test_discrete_nominal_is_sensitive_to_round_off for the shorter horizon
+    duration = 0.15 if (pid, disc) == ("paper/nominal", "discrete") else 0.5
+    sc = load_scenario(pid, {"duration": duration, "observer": observer,
+                             "eaob.discretisation": disc})
+    fast, ref = simulate(sc, engine="fast"), simulate(sc, engine="reference")
+    assert fast.status == ref.status
+    assert fast.t_diverged == ref.t_diverged
+    assert fast.n_steps == ref.n_steps
+    for name in SIGNALS:
+        a, b = getattr(fast, name), getattr(ref, name)
+        scale = 1.0 + np.abs(b).max(initial=0.0)
+        assert np.abs(a - b).max(initial=0.0) <= 1e-7 * scale, name
+
+
+def test_discrete_nominal_is_sensitive_to_round_off():
+    """The "discrete" EAOB on paper/nominal amplifies a 1e-15 rad change of q0 beyond 1e-7 of
+    the torque scale within 0.5 s in the reference itself: the engines can only agree on it
+    over a shorter horizon."""
+    base = {"duration": 0.5, "eaob.discretisation": "discrete", "observer": "eaob"}
+    a = simulate(load_scenario("paper/nominal", base), engine="reference")
+    b = simulate(load_scenario("paper/nominal", {**base, "robot.q0": [1e-15, 0.0]}),
+                 engine="reference")
+    assert np.abs(a.tau_s - b.tau_s).max() > 1e-7 * (1 + np.abs(a.tau_s).max())
+
+
+def test_fast_engine_same_seed_same_run():
+    sc = load_scenario("paper/both", {"duration": 0.3, "seed": 5})
+    a, b = simulate(sc), simulate(sc)
+    for name in SIGNALS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_unknown_engine_is_rejected():
+    with pytest.raises(ValueError, match="engine"):
+        simulate(load_scenario("paper/nominal", {"duration": 0.01}), engine="gpu")
