@@ -117,10 +117,12 @@ def comparison_figure(eaob: Trajectory, nicosia: Trajectory, preset: str) -> Any
     for r, (name, get, unit) in enumerate(rows):
         for c in range(2):
             ax = axes[r, c]
-            for traj, colour, label in ((eaob, "tab:blue", "EAOB"),
-                                        (nicosia, "tab:orange", "Nicosia")):
+            # Nicosia behind (it is often the noisier), the EAOB on top
+            for traj, colour, label, alpha in ((nicosia, "tab:orange", "Nicosia", 0.7),
+                                               (eaob, "tab:blue", "EAOB", 1.0)):
                 status = "" if traj.status == "ok" else f" ({traj.status})"
-                ax.plot(traj.t, get(traj)[:, c], lw=0.8, color=colour, label=label + status)
+                ax.plot(traj.t, get(traj)[:, c], lw=0.8, color=colour, alpha=alpha,
+                        label=label + status)
                 if traj.status == "diverged" and traj.t_diverged is not None:
                     ax.axvline(traj.t_diverged, color=colour, ls="--", lw=1.0)
             if name == "slave θ̂":

@@ -73,7 +73,8 @@ def reproduce(out: Path, seeds: int = 10, jobs: int | None = None, duration: flo
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
-        claims = _write(tmp, specs, results, seeds, duration, time.perf_counter() - start, jobs)
+        claims = _write(tmp, specs, results, seeds, duration, time.perf_counter() - start, jobs,
+                        quiet)
         if out.exists():
             shutil.rmtree(out)
         tmp.rename(out)
@@ -83,15 +84,16 @@ def reproduce(out: Path, seeds: int = 10, jobs: int | None = None, duration: flo
     return claims
 
 
-def _render(task: tuple[Path, str, tuple]) -> None:
-    """Draw and save one figure (runs in a worker process)."""
+def _render(task: tuple[Path, str, tuple]) -> str:
+    """Draw and save one figure (runs in a worker process); returns its name."""
     stem, _, args = task
     fig = (figures.paper_figure(*args) if len(args) == 4 else figures.comparison_figure(*args))
     figures.save(fig, stem)
+    return stem.name
 
 
 def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: int,
-           duration: float, seconds: float, jobs: int | None) -> dict[str, Any]:
+           duration: float, seconds: float, jobs: int | None, quiet: bool) -> dict[str, Any]:
     base = (("duration", duration),)
 
     def main_runs(pid: str, obs: str) -> list[RunResult]:
@@ -141,11 +143,17 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
         tasks.append((d / f"compare_{pid.split('/')[1]}",
                       f"{pid}: EAOB and Nicosia overlaid (seed 0).",
                       (trajs["eaob"], trajs["nicosia"], pid)))
+    bar = None if quiet else ProgressBar("figures  ")
     if jobs == 1:
-        list(map(_render, tasks))
+        done = map(_render, tasks)
+        for i, name in enumerate(done):
+            if bar:
+                bar(i + 1, len(tasks), name)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            list(pool.map(_render, tasks))
+            for i, name in enumerate(pool.map(_render, tasks)):
+                if bar:
+                    bar(i + 1, len(tasks), name)
     figs = sorted(((stem.with_suffix(".png"), cap) for stem, cap, _ in tasks),
                   key=lambda f: f[0].name)
 
