@@ -160,6 +160,10 @@ def evaluate(group: Group, c2_long: dict[str, Any], c2_duration: float,
     pos = summarise(runs, "position_tracking_rms.second_half")
     c.check("position RMS Z_m − Z_s", pos.text("mm", 1e3), "< 5 mm per axis",
             _below(pos, 5e-3))
+    if not c.checks[-1]:
+        c.note += ("; why: at rest (20) settles with a phantom velocity v̂ = −K1 e that differs "
+                   "between the sides, and the slave law (14) then holds "
+                   "K_sp (q̂_m − q̂_s) = −K_sd (v̂_m − v̂_s), an offset")
     done(c)
 
     c = Claim("C6", "paper/params, Nicosia", "θ stays at (1.2, 2.4) and force estimation is "

@@ -165,7 +165,14 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
              f"runs of {duration:g} s (seed 0 for the noise-free cases, {seeds} seeds for the "
              f"noisy ones) in {seconds:.0f} s of wall time. <b>{passed} of {len(claims)} claims "
              f"pass.</b> Every run is listed with the command that repeats it in "
-             f"<code>runs.json</code>.</p>")
+             f"<code>runs.json</code>.</p>"
+             "<p>Status: <i>ok</i> — completed and settled (the contact force within "
+             "<code>limits.settle_tolerance</code> of the operator's over the last "
+             "<code>limits.settle_window</code>); <i>unsettled</i> — completed, not settled; "
+             "<i>diverged</i> — stopped at the first non-finite value, excessive speed or "
+             "θ̂ ≤ 0, and drawn up to that time. Claims are judged on the second half of each "
+             "run against the thresholds shown; where the paper gives no number the note says "
+             "how its words were read.</p>")
     sections = [
         ("Claims", markdown_table(claims_md, "claims")),
         ("Metrics (second half of each run, mean ± 95% interval over seeds)",
