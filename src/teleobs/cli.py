@@ -5,6 +5,7 @@
     teleobs run SCENARIO|FILE.toml [--observer eaob|nicosia] [--seed N] [--set KEY=VALUE]...
                 --out DIR [--force]
     teleobs reproduce --out DIR [--seeds N] [--jobs J] [--duration S] [--force]
+    teleobs sweep SCENARIO --seeds N [--set KEY=VALUE]... [--jobs J] --out DIR [--force]
 
 Exit codes: 0 a completed simulation (also one that diverged: that is a result), 2 bad input.
 """
@@ -53,6 +54,20 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--force", action="store_true", help="replace an existing output directory")
     run.add_argument("--engine", choices=ENGINES, default="fast", help="compiled twin (default) "
                      "or the readable reference implementation")
+    sw = sub.add_parser("sweep", help="one scenario over seeds (and a grid of --set values)")
+    sw.add_argument("scenario", help="a preset id or a TOML file")
+    sw.add_argument("--seeds", type=_positive_int, required=True, help="seeds 0 … N-1 per point")
+    sw.add_argument("--observer", choices=sorted(OBSERVERS), help="observer on both sides")
+    sw.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a key; the same key given several times is a grid axis")
+    sw.add_argument("--jobs", type=_positive_int, default=None,
+                    help="worker processes (default: all cores)")
+    sw.add_argument("--out", required=True, type=Path, help="output directory")
+    sw.add_argument("--force", action="store_true", help="replace an existing output directory")
+    sw.add_argument("--engine", choices=ENGINES, default="fast", help="as for run")
+    be = sub.add_parser("bench", help="speed of the hot path against filterpy, as a table")
+    be.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    be.add_argument("--quick", action="store_true", help="few repetitions (a smoke test)")
     rep = sub.add_parser("reproduce", help="the paper's study: figures, claims, report.html")
     rep.add_argument("--out", required=True, type=Path, help="output directory")
     rep.add_argument("--seeds", type=_positive_int, default=10,
@@ -170,6 +185,29 @@ def _summary(name: str, traj: Trajectory, m: dict[str, Any], out: Path) -> None:
     print(f"wrote {out}/trajectory.npz, scenario.toml, metrics.json")
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Seeds × grid of one scenario into ``--out``."""
+    from .batch import sweep
+
+    values: dict[str, list[Any]] = {}
+    for text in args.sets:
+        key, value = parse_override(text)
+        values.setdefault(key, []).append(value)
+    if args.observer is not None:
+        values["observer"] = [args.observer]
+    fixed = {k: v[0] for k, v in values.items() if len(v) == 1}
+    grid = {k: v for k, v in values.items() if len(v) > 1}
+    if args.out.exists() and not args.force:
+        return _fail(f"--out {str(args.out)!r} already exists (use --force to replace it)")
+    result = sweep(args.scenario, args.seeds, args.out, fixed, grid, args.jobs, args.engine,
+                   args.force)
+    print(f"{result['runs']} runs ({result['points']} grid points × {args.seeds} seeds) in "
+          f"{result['seconds']:.1f} s")
+    print((args.out / "summary.md").read_text(), end="")
+    print(f"wrote {args.out}/runs.csv, summary.csv, summary.md, sweep.json")
+    return 0
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Re-create the paper's study into ``--out``."""
     from .report import reproduce
@@ -196,6 +234,12 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_keys()
         if args.command == "reproduce":
             return cmd_reproduce(args)
+        if args.command == "sweep":
+            return cmd_sweep(args)
+        if args.command == "bench":
+            from .bench import main as bench_main
+
+            return bench_main(args.json, args.quick)
         return cmd_run(args)
     except ScenarioError as exc:
         return _fail(str(exc))

@@ -5,7 +5,7 @@ import pytest
 from scipy import stats
 
 from teleobs.report.claims import evaluate
-from teleobs.report.stats import summarise
+from teleobs.batch.stats import summarise
 
 
 def test_mean_and_student_t_interval():

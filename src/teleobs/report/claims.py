@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .stats import Summary, get, summarise
+from ..batch.stats import Summary, get, summarise
 
 TRUE_THETA = np.array([1.0, 2.0])
 Group = Callable[[str, str], list[dict[str, Any]]]

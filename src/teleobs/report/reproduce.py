@@ -28,7 +28,7 @@ from ..scenarios import load_scenario
 from . import figures
 from .claims import claims_markdown, evaluate
 from .html import markdown_table, page
-from .jobs import ProgressBar, RunResult, RunSpec, run_all
+from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
 from .tables import metrics_markdown, metrics_rows, study_markdown, to_csv
 
 OBSERVERS = ("eaob", "nicosia")

@@ -7,7 +7,7 @@ import io
 from typing import Any
 
 from ..metrics import ERRORS
-from .stats import summarise
+from ..batch.stats import summarise
 
 AXES = (1, 2)
 

@@ -1,0 +1,143 @@
+"""``teleobs sweep``: one scenario over seeds and a grid of overrides, in worker processes.
+
+Writes ``runs.csv`` (a row per run: its grid values, seed and every metric), ``summary.csv``
+and ``summary.md`` (per grid point: mean and 95% interval over seeds of every metric) and
+``sweep.json`` (what was swept). Results do not depend on the number of jobs.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from ..metrics import ERRORS, finite_or_none
+from ..scenarios import load_scenario
+from .jobs import ProgressBar, RunSpec, run_all
+from .stats import get, summarise
+
+WINDOWS = ("whole", "second_half")
+
+
+def grid_points(fixed: dict[str, Any], grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
+    """The Cartesian product of the grid values, each with the fixed overrides."""
+    keys = list(grid)
+    return [{**fixed, **dict(zip(keys, combo, strict=True))}
+            for combo in itertools.product(*(grid[k] for k in keys))] or [dict(fixed)]
+
+
+def _columns() -> list[str]:
+    cols = []
+    for name in ERRORS:
+        for w in WINDOWS:
+            cols += [f"{name}.{w}.1", f"{name}.{w}.2"]
+    for side in ("m", "s"):
+        cols += [f"final_theta_{side}_hat.1", f"final_theta_{side}_hat.2"]
+    return cols
+
+
+def _value(metrics: dict[str, Any], col: str) -> Any:
+    path, axis = col.rsplit(".", 1)
+    v = get(metrics, path)
+    return None if v is None else v[int(axis) - 1]
+
+
+def sweep(scenario: str, seeds: int, out: Path, fixed: dict[str, Any] | None = None,
+          grid: dict[str, list[Any]] | None = None, jobs: int | None = None,
+          engine: str = "fast", force: bool = False, quiet: bool = False) -> dict[str, Any]:
+    """Run ``scenario`` for seeds ``0 … seeds−1`` at every grid point; write ``out``."""
+    if out.exists() and not force:
+        raise FileExistsError(f"--out {str(out)!r} already exists (use --force to replace it)")
+    fixed, grid = dict(fixed or {}), dict(grid or {})
+    points = grid_points(fixed, grid)
+    specs: list[tuple[int, RunSpec]] = []
+    for i, point in enumerate(points):
+        # validate every point before any run starts
+        obs = load_scenario(scenario, point).observer
+        changes = tuple((k, v) for k, v in point.items() if k not in ("observer", "seed"))
+        for seed in range(seeds):
+            specs.append((i, RunSpec(scenario, obs, seed, changes, engine=engine)))
+    start = time.perf_counter()
+    results = run_all([s for _, s in specs], jobs, None if quiet else ProgressBar("sweep"))
+    seconds = time.perf_counter() - start
+    cols = _columns()
+    gkeys = list(grid)
+    run_rows, summary_rows = [], []
+    for i, spec in specs:
+        m = results[spec.key].metrics
+        point = points[i]
+        row = {"point": i, **{k: json.dumps(point.get(k)) for k in gkeys},
+               "observer": spec.observer, "seed": spec.seed, "status": m["status"],
+               "t_diverged": m["t_diverged"], **{c: _value(m, c) for c in cols},
+               "command": spec.command()}
+        run_rows.append(row)
+    for i, point in enumerate(points):
+        ms = [results[s.key].metrics for j, s in specs if j == i]
+        row = {"point": i, **{k: json.dumps(point.get(k)) for k in gkeys}, "runs": len(ms),
+               "ok": sum(m["status"] == "ok" for m in ms),
+               "unsettled": sum(m["status"] == "unsettled" for m in ms),
+               "diverged": sum(m["status"] == "diverged" for m in ms)}
+        for c in cols:
+            path, axis = c.rsplit(".", 1)
+            s = summarise(ms, path)
+            a = int(axis) - 1
+            row[f"{c}.mean"] = None if s.mean is None else s.mean[a]
+            row[f"{c}.ci95"] = None if s.half_width is None else s.half_width[a]
+        summary_rows.append(row)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        (tmp / "runs.csv").write_text(_csv(run_rows))
+        (tmp / "summary.csv").write_text(_csv(summary_rows))
+        (tmp / "summary.md").write_text(_summary_md(summary_rows, gkeys))
+        (tmp / "sweep.json").write_text(json.dumps(finite_or_none({
+            "scenario": scenario, "seeds": seeds, "fixed": fixed, "grid": grid,
+            "engine": engine, "runs": len(specs),
+            "seconds": round(seconds, 3)}), indent=2) + "\n")
+        if out.exists():
+            shutil.rmtree(out)
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return {"runs": len(specs), "points": len(points), "seconds": seconds,
+            "summary": summary_rows}
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
+    return buf.getvalue()
+
+
+def _summary_md(rows: list[dict[str, Any]], gkeys: list[str]) -> str:
+    head = ["point", *gkeys, "runs", "ok / unsettled / diverged",
+            "force tracking (N)", "f_h − f̂_h (N)", "f_e − f̂_e (N)", "Z_m − Z_s (mm)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+    def pair(row: dict[str, Any], name: str, scale: float = 1.0) -> str:
+        parts = []
+        for a in (1, 2):
+            m, h = row[f"{name}.second_half.{a}.mean"], row[f"{name}.second_half.{a}.ci95"]
+            parts.append("–" if m is None else f"{m * scale:.3g} ± {(h or 0) * scale:.2g}")
+        return ", ".join(parts)
+
+    for r in rows:
+        cells = [str(r["point"]), *(r[k] for k in gkeys), str(r["runs"]),
+                 f"{r['ok']} / {r['unsettled']} / {r['diverged']}",
+                 pair(r, "force_tracking_rms"), pair(r, "f_h_estimation_rms"),
+                 pair(r, "f_e_estimation_rms"), pair(r, "position_tracking_rms", 1e3)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["grid_points", "sweep"]

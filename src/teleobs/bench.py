@@ -1,0 +1,181 @@
+"""``teleobs bench``: the hot path's speed, measured against a peer in the same run.
+
+Every figure is a median over repetitions after a warm-up; nothing here is asserted, the
+numbers are reported. The 8-state model is the EAOB of ``paper/both`` (slave side).
+
+- ``eaob_step_us``: one EAOB predict+correct of the compiled engine (`fast.loop.eaob_step`),
+  continuous–discrete form as in the presets.
+- ``filterpy_ekf_step_us``: filterpy's ``ExtendedKalmanFilter`` doing that step with the same
+  model (the readable drift integrated by RK4 for the mean, its exact Jacobian for
+  ``P = Φ P Φᵀ + Q Ts``, ``Φ = I + F Ts``), and ``eaob_vs_filterpy`` the ratio.
+- ``closed_loop_step_us``: one whole sample (2 observers, 2 controllers, 2 plants, record) of
+  ``paper/both`` with the EAOB, and ``realtime_factor``, simulated seconds per wall second.
+- ``observer_step_p50_us`` … ``_max_us``: the latency distribution of 100,000 observer steps,
+  each timed alone, as a real-time loop would see it.
+- ``sweep_runs_per_s``: throughput of ``teleobs sweep`` over all cores.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .fast.loop import eaob_step
+from .observers import Measurement
+from .scenarios import load_scenario
+from .simulation import simulate
+from .simulation.build import as_matrix, build_model, build_observer
+
+PRESET = "paper/both"
+
+
+def _eaob_args(sc: Any) -> tuple:
+    e = sc.eaob.slave
+    Q, R = as_matrix(e.Q), as_matrix(e.R)
+    H = np.zeros((2, 8))
+    H[0, 0] = H[1, 1] = 1.0
+    geo = np.array([*sc.robot.link_lengths, *sc.robot.gravity], dtype=float)
+    return Q, R, R / sc.dt, H.T @ np.linalg.inv(R), H, geo
+
+
+def _median_us(fn: Any, calls: int, batches: int) -> float:
+    per = []
+    for _ in range(batches):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        per.append((time.perf_counter() - t0) / calls * 1e6)
+    return statistics.median(per)
+
+
+def bench_eaob(sc: Any, calls: int, batches: int) -> float:
+    """Median µs of one compiled EAOB step."""
+    Q, R, R_d, HtRinv, H, geo = _eaob_args(sc)
+    x = np.array([0.6, 0.3, 0.1, -0.1, 1.9, 2.0, 1.2, 2.4])
+    P = as_matrix(sc.eaob.slave.P0)
+    tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
+    disc, sub, dt = 1, sc.eaob.substeps, sc.dt
+    eaob_step(x, P, dt, tau, y, -1.0, geo, Q, R, R_d, HtRinv, H, disc, sub)  # compile/load
+    return _median_us(lambda: eaob_step(x, P, dt, tau, y, -1.0, geo, Q, R, R_d, HtRinv, H,
+                                        disc, sub), calls, batches)
+
+
+def bench_filterpy(sc: Any, calls: int, batches: int) -> float | None:
+    """Median µs of filterpy's EKF doing the same step, or None without filterpy."""
+    try:
+        from filterpy.kalman import ExtendedKalmanFilter
+    except ImportError:
+        return None
+    from .plant.integrators import integrate
+
+    obs = build_observer(sc, build_model(sc), "slave")
+    dt, tau = sc.dt, np.array([1.0, -0.5])
+    e = sc.eaob.slave
+    kf = ExtendedKalmanFilter(dim_x=8, dim_z=2)
+    kf.x = np.array([0.6, 0.3, 0.1, -0.1, 1.9, 2.0, 1.2, 2.4])
+    kf.P = as_matrix(e.P0)
+    kf.R = as_matrix(e.R) / dt
+    Qd = as_matrix(e.Q) * dt
+    H = np.zeros((2, 8))
+    H[0, 0] = H[1, 1] = 1.0
+
+    def predict_x(u: Any = 0) -> None:
+        kf.x = integrate(lambda t, x: obs.drift(x, tau), 0.0, kf.x, dt, sc.eaob.substeps)
+
+    kf.predict_x = predict_x
+    z = np.array([0.6001, 0.2999])
+
+    def step() -> None:
+        _, F = obs.drift_and_jacobian(kf.x, tau)
+        kf.F = np.eye(8) + F * dt
+        kf.Q = Qd
+        kf.predict()
+        kf.update(z, lambda x: H, lambda x: H @ x)
+
+    step()
+    return _median_us(step, max(1, calls // 20), batches)
+
+
+def bench_closed_loop(repeats: int, duration: float) -> tuple[float, float]:
+    """Median µs per closed-loop sample of ``paper/both`` and the real-time factor."""
+    sc = load_scenario(PRESET, {"duration": duration})
+    simulate(load_scenario(PRESET, {"duration": 0.01}))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        traj = simulate(sc)
+        times.append(time.perf_counter() - t0)
+    wall = statistics.median(times)
+    return wall / traj.n_steps * 1e6, sc.duration / wall
+
+
+def bench_latency(sc: Any, calls: int) -> dict[str, float]:
+    """Percentiles of single, individually timed compiled EAOB steps."""
+    Q, R, R_d, HtRinv, H, geo = _eaob_args(sc)
+    x = np.array([0.6, 0.3, 0.1, -0.1, 1.9, 2.0, 1.2, 2.4])
+    P = as_matrix(sc.eaob.slave.P0)
+    tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
+    dt, sub = sc.dt, sc.eaob.substeps
+    lat = np.empty(calls)
+    clock = time.perf_counter_ns
+    for i in range(calls):
+        t0 = clock()
+        x, P = eaob_step(x, P, dt, tau, y, -1.0, geo, Q, R, R_d, HtRinv, H, 1, sub)
+        lat[i] = clock() - t0
+    lat /= 1e3
+    return {"observer_step_p50_us": float(np.percentile(lat, 50)),
+            "observer_step_p99_us": float(np.percentile(lat, 99)),
+            "observer_step_p999_us": float(np.percentile(lat, 99.9)),
+            "observer_step_max_us": float(lat.max())}
+
+
+def bench_sweep(seeds: int, duration: float) -> float:
+    """Runs per second of a sweep of ``paper/both`` over all cores."""
+    from .batch import sweep
+
+    with tempfile.TemporaryDirectory() as d:
+        result = sweep(PRESET, seeds, Path(d) / "s", {"duration": duration}, quiet=True)
+    return result["runs"] / result["seconds"]
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    """Every figure of the module docstring (``quick``: fewer repetitions, for tests)."""
+    sc = load_scenario(PRESET)
+    calls, batches = (200, 3) if quick else (2000, 15)
+    out: dict[str, Any] = {"eaob_step_us": bench_eaob(sc, calls, batches)}
+    fp = bench_filterpy(sc, calls, batches)
+    out["filterpy_ekf_step_us"] = fp
+    out["eaob_vs_filterpy"] = None if fp is None else fp / out["eaob_step_us"]
+    out["closed_loop_step_us"], out["realtime_factor"] = bench_closed_loop(
+        1 if quick else 5, 1.0 if quick else 10.0)
+    out.update(bench_latency(sc, 2000 if quick else 100_000))
+    out["sweep_runs_per_s"] = bench_sweep(4 if quick else 40, 1.0 if quick else 10.0)
+    out["cores"] = os.cpu_count()
+    return out
+
+
+def table(results: dict[str, Any]) -> str:
+    """The terminal table."""
+    rows = [(k, "n/a (pip install -e '.[bench]')" if v is None else
+             (f"{v:.3g}" if isinstance(v, float) else str(v))) for k, v in results.items()]
+    w = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
+
+
+def main(json_path: Path | None = None, quick: bool = False) -> int:
+    """Measure, print the table, optionally write the JSON."""
+    results = run(quick)
+    print(table(results))
+    if json_path is not None:
+        json_path.write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+__all__ = ["main", "run", "table"]
