@@ -12,15 +12,20 @@ CASES = [(pid, "eaob", d) for pid in preset_ids() for d in DISCRETISATIONS] + [
     (pid, obs, "cd-ekf") for pid in preset_ids() for obs in OBSERVERS if obs != "eaob"]
 
 
+# The "discrete" form on the noise-free presets amplifies round-off (its gains are huge, see
+# test_discrete_nominal_is_sensitive_to_round_off): a looser bound and, on paper/nominal, a
+# shorter horizon.
+LOOSE = {("paper/nominal", "discrete"): (0.15, 1e-7), ("paper/params", "discrete"): (1.0, 1e-6)}
+
+
 @pytest.mark.parametrize("pid, observer, disc", CASES)
 def test_fast_engine_equals_reference(pid, observer, disc):
-    """Same status, same divergence time, every signal equal to round-off for 0.5 s.
+    """Same status, same divergence time, every signal within 1e-9 of its scale for 1 s.
 
-    The loop is high-gain: round-off differences (summation order inside small matrix
-    products) are amplified, so the tolerance is relative to each signal's scale.
+    The two differ only in the order of floating-point operations (loops over the structure
+    of F and H instead of dense products), so they agree to round-off.
     """
-    # see test_discrete_nominal_is_sensitive_to_round_off for the shorter horizon
-    duration = 0.15 if (pid, disc) == ("paper/nominal", "discrete") else 0.5
+    duration, tol = LOOSE.get((pid, disc), (1.0, 1e-9))
     sc = load_scenario(pid, {"duration": duration, "observer": observer,
                              "eaob.discretisation": disc})
     fast, ref = simulate(sc, engine="fast"), simulate(sc, engine="reference")
@@ -30,7 +35,7 @@ def test_fast_engine_equals_reference(pid, observer, disc):
     for name in SIGNALS:
         a, b = getattr(fast, name), getattr(ref, name)
         scale = 1.0 + np.abs(b).max(initial=0.0)
-        assert np.abs(a - b).max(initial=0.0) <= 1e-7 * scale, name
+        assert np.abs(a - b).max(initial=0.0) <= tol * scale, name
 
 
 def test_discrete_nominal_is_sensitive_to_round_off():
@@ -54,3 +59,25 @@ def test_fast_engine_same_seed_same_run():
 def test_unknown_engine_is_rejected():
     with pytest.raises(ValueError, match="engine"):
         simulate(load_scenario("paper/nominal", {"duration": 0.01}), engine="gpu")
+
+
+def _whole_run(args):
+    pid, observer = args
+    sc = load_scenario(pid, {"observer": observer})
+    fast, ref = simulate(sc, engine="fast"), simulate(sc, engine="reference")
+    worst = max(np.abs(getattr(fast, n) - getattr(ref, n)).max(initial=0.0)
+                / (1.0 + np.abs(getattr(ref, n)).max(initial=0.0)) for n in SIGNALS)
+    return fast.status, ref.status, fast.t_diverged, ref.t_diverged, worst
+
+
+@pytest.mark.slow
+def test_whole_preset_runs_agree_to_1e_9():
+    """Every preset with both observers, the full 10 s, as the presets define them."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    cases = [(pid, obs) for pid in preset_ids() for obs in sorted(OBSERVERS)]
+    with ProcessPoolExecutor(2) as pool:
+        for case, (fs, rs, ft, rt, worst) in zip(cases, pool.map(_whole_run, cases),
+                                                 strict=True):
+            assert fs == rs and ft == rt, case
+            assert worst < 1e-9, (case, worst)

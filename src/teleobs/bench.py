@@ -28,7 +28,6 @@ from typing import Any
 import numpy as np
 
 from .fast.loop import eaob_step
-from .observers import Measurement
 from .scenarios import load_scenario
 from .simulation import simulate
 from .simulation.build import as_matrix, build_model, build_observer

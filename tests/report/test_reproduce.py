@@ -9,8 +9,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from teleobs.cli import main
 from teleobs.batch import RunSpec, run_all
+from teleobs.cli import main
 from teleobs.report.figures import paper_figure
 from teleobs.scenarios import load_scenario
 from teleobs.simulation import simulate

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from teleobs.report.claims import evaluate
 from teleobs.batch.stats import summarise
+from teleobs.report.claims import evaluate
 
 
 def test_mean_and_student_t_interval():

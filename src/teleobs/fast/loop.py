@@ -25,38 +25,12 @@ N_SIG = 20
 
 
 @njit(cache=True)
-def eaob_drift_jac(x, tau, sign, geo):
-    """Drift (17a) and its Jacobian (19); mirrors `ExtendedActiveObserver.drift_and_jacobian`."""
-    l1, l2, gx, gy = geo[0], geo[1], geo[2], geo[3]
-    q1, q2, v1, v2, f1, f2, t1, t2 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
-    j11, j12, j21, j22 = jacobian(q1, q2, l1, l2)
-    tau1 = tau[0] + sign * (j11 * f1 + j21 * f2)
-    tau2 = tau[1] + sign * (j12 * f1 + j22 * f2)
-    a1, a2, i11, i12, i22 = accel(q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2, gx, gy)
-    rho = l1 / l2
-    h = rho * t2 * math.sin(q2)
-    dh = rho * t2 * math.cos(q2)
-    g11, g12, g21, g22 = gravity_dq(q1, q2, t1, t2, l1, l2, gx, gy)
-    n12 = -h * (2.0 * a1 + a2) - dh * (2.0 * v1 * v2 + v2 * v2) + g12
-    n22 = -h * a1 + dh * v1 * v1 + g22
-    w11, w12, w21 = -2.0 * h * v2, -2.0 * h * (v1 + v2), 2.0 * h * v1
-    y11, y12, y22 = regressor(q1, q2, v1, v2, a1, a2, l1, l2, gx, gy)
-    minv = mat2(i11, i12, i12, i22)
-    da_dq = -(minv @ mat2(g11, n12, g21, n22))
-    da_dv = -(minv @ mat2(w11, w12, w21, 0.0))
-    da_dth = -(minv @ mat2(y11, y12, 0.0, y22))
-    s_minv = sign * minv
-    d11, d22 = jtd(q1, q2, f1, f2, l1, l2)
-    F = np.zeros((8, 8))
-    F[0, 2] = 1.0
-    F[1, 3] = 1.0
-    F[2:4, 0:2] = da_dq + s_minv @ mat2(d11, d22, d22, d22)
-    F[2:4, 2:4] = da_dv
-    F[2:4, 4:6] = s_minv @ mat2(j11, j21, j12, j22)
-    F[2:4, 6:8] = da_dth
-    fx = np.zeros(8)
-    fx[0], fx[1], fx[2], fx[3] = v1, v2, a1, a2
-    return fx, F
+def mv2(M, v):
+    """``M @ v`` for a 2×2 ``M`` without a BLAS call."""
+    out = np.empty(2)
+    out[0] = M[0, 0] * v[0] + M[0, 1] * v[1]
+    out[1] = M[1, 0] * v[0] + M[1, 1] * v[1]
+    return out
 
 
 @njit(cache=True)
@@ -71,51 +45,156 @@ def eaob_accel(x, tau, sign, geo):
 
 
 @njit(cache=True)
-def _pair_deriv(x, P, tau, sign, geo, Q, kb, y, HtRinv, H):
-    f, F = eaob_drift_jac(x, tau, sign, geo)
-    FP = F @ P
+def _minv_times(i11, i12, i22, a, b, c, d):
+    """``M⁻¹ @ [[a, b], [c, d]]`` with ``M⁻¹ = [[i11, i12], [i12, i22]]``, as 4 scalars."""
+    return i11 * a + i12 * c, i11 * b + i12 * d, i12 * a + i22 * c, i12 * b + i22 * d
+
+
+@njit(cache=True)
+def _accel_rows(x, tau, sign, geo):
+    """Drift (17a) as ``(a1, a2)`` and the two non-trivial rows ``G = F[2:4, :]`` of (19).
+
+    `eaob_drift_jac` written in scalars (no temporary arrays): the other rows of ``F`` are
+    constant (``∂q̇/∂v = I``, zeros), so ``F P`` needs only ``G @ P``.
+    """
+    l1, l2, gx, gy = geo[0], geo[1], geo[2], geo[3]
+    q1, q2, v1, v2, f1, f2, t1, t2 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
+    j11, j12, j21, j22 = jacobian(q1, q2, l1, l2)
+    tau1 = tau[0] + sign * (j11 * f1 + j21 * f2)
+    tau2 = tau[1] + sign * (j12 * f1 + j22 * f2)
+    a1, a2, i11, i12, i22 = accel(q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2, gx, gy)
+    rho = l1 / l2
+    h = rho * t2 * math.sin(q2)
+    dh = rho * t2 * math.cos(q2)
+    g11, g12, g21, g22 = gravity_dq(q1, q2, t1, t2, l1, l2, gx, gy)
+    n12 = -h * (2.0 * a1 + a2) - dh * (2.0 * v1 * v2 + v2 * v2) + g12
+    n22 = -h * a1 + dh * v1 * v1 + g22
+    w11, w12, w21 = -2.0 * h * v2, -2.0 * h * (v1 + v2), 2.0 * h * v1
+    y11, y12, y22 = regressor(q1, q2, v1, v2, a1, a2, l1, l2, gx, gy)
+    d11, d22 = jtd(q1, q2, f1, f2, l1, l2)
+    G = np.empty((2, 8))
+    # ∂a/∂q = −M⁻¹ inner + s M⁻¹ ∂(Jᵀ f)/∂q
+    p00, p01, p10, p11 = _minv_times(i11, i12, i22, g11, n12, g21, n22)
+    r00, r01, r10, r11 = _minv_times(i11, i12, i22, d11, d22, d22, d22)
+    G[0, 0], G[0, 1] = -p00 + sign * r00, -p01 + sign * r01
+    G[1, 0], G[1, 1] = -p10 + sign * r10, -p11 + sign * r11
+    # ∂a/∂v = −M⁻¹ ∂(Cv)/∂v
+    p00, p01, p10, p11 = _minv_times(i11, i12, i22, w11, w12, w21, 0.0)
+    G[0, 2], G[0, 3], G[1, 2], G[1, 3] = -p00, -p01, -p10, -p11
+    # ∂a/∂f = s M⁻¹ Jᵀ
+    p00, p01, p10, p11 = _minv_times(i11, i12, i22, j11, j21, j12, j22)
+    G[0, 4], G[0, 5], G[1, 4], G[1, 5] = sign * p00, sign * p01, sign * p10, sign * p11
+    # ∂a/∂θ = −M⁻¹ Y(q, v, a)
+    p00, p01, p10, p11 = _minv_times(i11, i12, i22, y11, y12, 0.0, y22)
+    G[0, 6], G[0, 7], G[1, 6], G[1, 7] = -p00, -p01, -p10, -p11
+    return a1, a2, G
+
+
+@njit(cache=True)
+def _pair_deriv(x, P, tau, sign, geo, Q, kb, y, Rinv, out_x, out_P):
+    """``(ẋ, Ṗ)`` of the CD-EKF / Kalman–Bucy ODEs into ``out_x``, ``out_P``."""
+    a1, a2, G = _accel_rows(x, tau, sign, geo)
+    out_x[0], out_x[1], out_x[2], out_x[3] = x[2], x[3], a1, a2
+    out_x[4:] = 0.0
+    # FP: rows 0, 1 are P's rows 2, 3; rows 2, 3 are G P; rows 4..7 vanish
+    FP = np.zeros((8, 8))
+    FP[0, :] = P[2, :]
+    FP[1, :] = P[3, :]
+    for i in range(2):
+        for k in range(8):
+            acc = 0.0
+            for j in range(8):
+                acc += G[i, j] * P[j, k]
+            FP[2 + i, k] = acc
+    # Ṗ = F P + P Fᵀ + Q
+    for i in range(8):
+        for k in range(8):
+            out_P[i, k] = FP[i, k] + FP[k, i] + Q[i, k]
     if kb:
-        PHtRinv = P @ HtRinv
-        return f + PHtRinv @ (y - H @ x), FP + FP.T + Q - PHtRinv @ (H @ P)
-    return f, FP + FP.T + Q
+        # K = P Hᵀ R⁻¹ (8×2); ẋ += K (y − H x); Ṗ −= K H P
+        r0, r1 = y[0] - x[0], y[1] - x[1]
+        for i in range(8):
+            k0 = P[i, 0] * Rinv[0, 0] + P[i, 1] * Rinv[1, 0]
+            k1 = P[i, 0] * Rinv[0, 1] + P[i, 1] * Rinv[1, 1]
+            out_x[i] += k0 * r0 + k1 * r1
+            for k in range(8):
+                out_P[i, k] -= k0 * P[0, k] + k1 * P[1, k]
 
 
 @njit(cache=True)
 def eaob_step(x, P, dt, tau, y, sign, geo, Q, R, R_d, HtRinv, H, disc, substeps):
-    """One EAOB step (`ExtendedActiveObserver.step`); returns the new ``(x, P)``."""
+    """One EAOB step (`ExtendedActiveObserver.step`); returns the new ``(x, P)``.
+
+    Same mathematics as the reference (RK4 on the mean and covariance ODEs, Joseph update),
+    written as loops over the non-zero structure of ``F`` and ``H``.
+    """
     kb = disc == 0
+    Rinv = HtRinv[:2, :]
     if dt > 0.0:
         Qi = Q if disc != 2 else np.zeros((8, 8))
         h = dt / substeps
+        kx = np.empty((4, 8))
+        kp = np.empty((4, 8, 8))
+        xs = np.empty(8)
+        Ps = np.empty((8, 8))
+        x = x.copy()
+        P = P.copy()
         for _ in range(substeps):
-            kx1, kp1 = _pair_deriv(x, P, tau, sign, geo, Qi, kb, y, HtRinv, H)
-            kx2, kp2 = _pair_deriv(x + 0.5 * h * kx1, P + 0.5 * h * kp1, tau, sign, geo, Qi,
-                                   kb, y, HtRinv, H)
-            kx3, kp3 = _pair_deriv(x + 0.5 * h * kx2, P + 0.5 * h * kp2, tau, sign, geo, Qi,
-                                   kb, y, HtRinv, H)
-            kx4, kp4 = _pair_deriv(x + h * kx3, P + h * kp3, tau, sign, geo, Qi, kb, y, HtRinv,
-                                   H)
-            x = x + (h / 6.0) * (kx1 + 2.0 * kx2 + 2.0 * kx3 + kx4)
-            P = P + (h / 6.0) * (kp1 + 2.0 * kp2 + 2.0 * kp3 + kp4)
+            _pair_deriv(x, P, tau, sign, geo, Qi, kb, y, Rinv, kx[0], kp[0])
+            for stage, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
+                for i in range(8):
+                    xs[i] = x[i] + c * kx[stage - 1, i]
+                    for k in range(8):
+                        Ps[i, k] = P[i, k] + c * kp[stage - 1, i, k]
+                _pair_deriv(xs, Ps, tau, sign, geo, Qi, kb, y, Rinv, kx[stage], kp[stage])
+            w = h / 6.0
+            for i in range(8):
+                x[i] = x[i] + w * (kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i])
+                for k in range(8):
+                    P[i, k] = P[i, k] + w * (kp[0, i, k] + 2.0 * kp[1, i, k] + 2.0 * kp[2, i, k]
+                                             + kp[3, i, k])
         P = 0.5 * (P + P.T)
         if disc == 2:
             P = P + Q
     if not kb:
-        innovation = y - H @ x
-        PHt = P @ H.T
-        S = H @ PHt + R_d
-        K = np.linalg.solve(S, PHt.T).T
-        IKH = np.eye(8) - K @ H
-        P = IKH @ P @ IKH.T + K @ R_d @ K.T
-        x = x + K @ innovation
-        P = 0.5 * (P + P.T)
+        x, P = _joseph(x, P, y, R_d)
     return x, P
+
+
+@njit(cache=True)
+def _joseph(x, P, y, R):
+    """`observers.ekf.correct` for ``H = [I 0 0 0]`` (2 measured states)."""
+    # S = H P Hᵀ + R; K = P Hᵀ S⁻¹ by the 2×2 inverse
+    s00, s01 = P[0, 0] + R[0, 0], P[0, 1] + R[0, 1]
+    s10, s11 = P[1, 0] + R[1, 0], P[1, 1] + R[1, 1]
+    det = s00 * s11 - s01 * s10
+    i00, i01, i10, i11 = s11 / det, -s01 / det, -s10 / det, s00 / det
+    K = np.empty((8, 2))
+    for i in range(8):
+        K[i, 0] = P[i, 0] * i00 + P[i, 1] * i10
+        K[i, 1] = P[i, 0] * i01 + P[i, 1] * i11
+    r0, r1 = y[0] - x[0], y[1] - x[1]
+    xn = x + K[:, 0] * r0 + K[:, 1] * r1
+    # P = A P Aᵀ + K R Kᵀ, using A = I − K H: only columns 0, 1 of A differ from I
+    AP = np.empty((8, 8))
+    for i in range(8):
+        for k in range(8):
+            AP[i, k] = P[i, k] - K[i, 0] * P[0, k] - K[i, 1] * P[1, k]
+    Pn = np.empty((8, 8))
+    for i in range(8):
+        for k in range(8):
+            Pn[i, k] = AP[i, k] - AP[i, 0] * K[k, 0] - AP[i, 1] * K[k, 1]
+    for i in range(8):
+        for k in range(8):
+            Pn[i, k] += (K[i, 0] * (R[0, 0] * K[k, 0] + R[0, 1] * K[k, 1])
+                         + K[i, 1] * (R[1, 0] * K[k, 0] + R[1, 1] * K[k, 1]))
+    return xn, 0.5 * (Pn + Pn.T)
 
 
 @njit(cache=True)
 def nicosia_accel(q, v, tau, e, K2, theta, geo):
     """(20b) right-hand side."""
-    b = tau + K2 @ e
+    b = tau + mv2(K2, e)
     a1, a2, _, _, _ = accel(q[0], q[1], v[0], v[1], b[0], b[1], theta[0], theta[1], geo[0],
                             geo[1], geo[2], geo[3])
     return np.array([a1, a2])
@@ -126,7 +205,7 @@ def nicosia_rhs(xx, y, tau, K1, K2, theta, geo):
     """(20) for the state ``[q̂, v̂]`` with the sample ``y`` held."""
     e = y - xx[:2]
     out = np.empty(4)
-    out[:2] = xx[2:] + K1 @ e
+    out[:2] = xx[2:] + mv2(K1, e)
     out[2:] = nicosia_accel(xx[:2], xx[2:], tau, e, K2, theta, geo)
     return out
 
@@ -150,16 +229,32 @@ def nicosia_step(q, v, dt, tau, y, K1, K2, theta, geo, substeps):
 
 @njit(cache=True)
 def damped_inverse_transpose(J, b, threshold, damping):
-    """`observers.nicosia.damped_inverse_transpose`."""
-    sigma_min = np.linalg.svd(J)[1][-1]
+    """`observers.nicosia.damped_inverse_transpose` for a 2×2 ``J``, in closed form."""
+    a, bb, c, d = J[0, 0], J[0, 1], J[1, 0], J[1, 1]
+    # singular values of J: σ² are the eigenvalues of JᵀJ
+    fro2 = a * a + bb * bb + c * c + d * d
+    det = a * d - bb * c
+    disc = math.sqrt(max(fro2 * fro2 - 4.0 * det * det, 0.0))
+    sigma_min = math.sqrt(max(0.5 * (fro2 - disc), 0.0))
     lam2 = 0.0
     if damping > 0.0 and sigma_min < threshold:
         lam2 = damping ** 2 * (1.0 - (sigma_min / threshold) ** 2)
+    out = np.empty(2)
     if lam2 == 0.0:
-        if sigma_min > 0.0:
-            return np.linalg.solve(J.T.copy(), b)
-        return np.full(2, np.nan)
-    return np.linalg.solve(J @ J.T + lam2 * np.eye(2), J @ b)
+        if sigma_min > 0.0 and det != 0.0:
+            # solve Jᵀ f = b
+            out[0] = (d * b[0] - c * b[1]) / det
+            out[1] = (a * b[1] - bb * b[0]) / det
+        else:
+            out[:] = np.nan
+        return out
+    # (J Jᵀ + λ² I) f = J b
+    m00, m01, m11 = a * a + bb * bb + lam2, a * c + bb * d, c * c + d * d + lam2
+    r0, r1 = a * b[0] + bb * b[1], c * b[0] + d * b[1]
+    dm = m00 * m11 - m01 * m01
+    out[0] = (m11 * r0 - m01 * r1) / dm
+    out[1] = (m00 * r1 - m01 * r0) / dm
+    return out
 
 
 @njit(cache=True)
@@ -225,7 +320,7 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
     HtRinv = np.empty((2, 8, 2))
     for s in range(2):
         R_d[s] = eaob_R[s] / dt if disc == 1 else eaob_R[s]
-        HtRinv[s] = H.T @ np.linalg.inv(eaob_R[s])
+        HtRinv[s] = H.T @ np.linalg.inv(eaob_R[s])  # rows 0, 1 hold R⁻¹
     # states: true arms, observer means/covariances, Nicosia (q̂, v̂), controller integral
     xm = np.empty(4)
     xm[:2], xm[2:] = q0, v0
@@ -272,25 +367,25 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
                 e = y[s] - nq[s]
                 j11, j12, j21, j22 = jacobian(nq[s, 0], nq[s, 1], l1, l2)
                 ef[s] = signs[s] * damped_inverse_transpose(mat2(j11, j12, j21, j22),
-                                                            nic_K2[s] @ e, nic_thr, nic_damp)
+                                                            mv2(nic_K2[s], e), nic_thr, nic_damp)
                 ea[s] = nicosia_accel(nq[s], nv[s], tau_prev[s], e, nic_K2[s], theta0, geo)
                 eq[s], ev[s], eth[s] = nq[s], nv[s], theta0
         t_obs = t
         # 3 communicate (ideal) and 4 control
         j11, j12, j21, j22 = jacobian(eq[0, 0], eq[0, 1], l1, l2)
         jt = mat2(j11, j21, j12, j22)
-        err = jt @ (ef[0] - ef[1])
+        err = mv2(jt, ef[0] - ef[1])
         integral = integral + dt * err
-        q_f = K_mc @ err + K_mic @ integral
-        a_m = -K_md @ ev[0] + K_mp @ (q_f - eq[0])
+        q_f = mv2(K_mc, err) + mv2(K_mic, integral)
+        a_m = -mv2(K_md, ev[0]) + mv2(K_mp, q_f - eq[0])
         t1, t2 = inverse_dynamics(eq[0, 0], eq[0, 1], ev[0, 0], ev[0, 1], a_m[0], a_m[1],
                                   eth[0, 0], eth[0, 1], geo[0], geo[1], geo[2], geo[3])
-        tau_m = np.array([t1, t2]) - jt @ ef[0]
-        a_s = ea[0] + K_sd @ (ev[0] - ev[1]) + K_sp @ (eq[0] - eq[1])
+        tau_m = np.array([t1, t2]) - mv2(jt, ef[0])
+        a_s = ea[0] + mv2(K_sd, ev[0] - ev[1]) + mv2(K_sp, eq[0] - eq[1])
         t1, t2 = inverse_dynamics(eq[1, 0], eq[1, 1], ev[1, 0], ev[1, 1], a_s[0], a_s[1],
                                   eth[1, 0], eth[1, 1], geo[0], geo[1], geo[2], geo[3])
         j11, j12, j21, j22 = jacobian(eq[1, 0], eq[1, 1], l1, l2)
-        tau_s = np.array([t1, t2]) + mat2(j11, j21, j12, j22) @ ef[1]
+        tau_s = np.array([t1, t2]) + mv2(mat2(j11, j21, j12, j22), ef[1])
         # 6 record (before 5, which overwrites the state)
         r = rec[k]
         r[0], r[1], r[2], r[3] = xm[:2], xm[2:], xs[:2], xs[2:]

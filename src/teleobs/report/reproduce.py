@@ -22,13 +22,13 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
 from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
 from ..scenarios import load_scenario
 from . import figures
 from .claims import claims_markdown, evaluate
 from .html import markdown_table, page
-from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
 from .tables import metrics_markdown, metrics_rows, study_markdown, to_csv
 
 OBSERVERS = ("eaob", "nicosia")

@@ -6,8 +6,8 @@ import csv
 import io
 from typing import Any
 
-from ..metrics import ERRORS
 from ..batch.stats import summarise
+from ..metrics import ERRORS
 
 AXES = (1, 2)
 
