@@ -96,20 +96,24 @@ def _pair_deriv(x, P, tau, sign, geo, Q, kb, y, Rinv, out_x, out_P):
     a1, a2, G = _accel_rows(x, tau, sign, geo)
     out_x[0], out_x[1], out_x[2], out_x[3] = x[2], x[3], a1, a2
     out_x[4:] = 0.0
-    # FP: rows 0, 1 are P's rows 2, 3; rows 2, 3 are G P; rows 4..7 vanish
-    FP = np.zeros((8, 8))
-    FP[0, :] = P[2, :]
-    FP[1, :] = P[3, :]
+    # F P has rows 0, 1 = P's rows 2, 3, rows 2, 3 = G P, rows 4..7 = 0
+    GP = np.empty((2, 8))
     for i in range(2):
         for k in range(8):
             acc = 0.0
             for j in range(8):
                 acc += G[i, j] * P[j, k]
-            FP[2 + i, k] = acc
-    # Ṗ = F P + P Fᵀ + Q
+            GP[i, k] = acc
+    # Ṗ = F P + (F P)ᵀ + Q, symmetric: fill the upper triangle, mirror it
     for i in range(8):
-        for k in range(8):
-            out_P[i, k] = FP[i, k] + FP[k, i] + Q[i, k]
+        for k in range(i, 8):
+            v = Q[i, k]
+            if i < 4:
+                v += P[i + 2, k] if i < 2 else GP[i - 2, k]
+            if k < 4:
+                v += P[k + 2, i] if k < 2 else GP[k - 2, i]
+            out_P[i, k] = v
+            out_P[k, i] = v
     if kb:
         # K = P Hᵀ R⁻¹ (8×2); ẋ += K (y − H x); Ṗ −= K H P
         r0, r1 = y[0] - x[0], y[1] - x[1]
@@ -269,33 +273,45 @@ def agent_force(kind, t, z1, z2, agents):
 
 
 @njit(cache=True)
-def plant_accel(t, x, tau, sign, kind, agents, theta, geo):
-    """`RobotPlant.acceleration` as ``[v, a]``."""
+def plant_accel(t, q1, q2, v1, v2, tau, sign, kind, agents, theta, geo):
+    """`RobotPlant.acceleration` as scalars ``(a1, a2)``."""
     l1, l2, gx, gy = geo[0], geo[1], geo[2], geo[3]
-    j11, j12, j21, j22 = jacobian(x[0], x[1], l1, l2)
-    z1, z2 = fk(x[0], x[1], l1, l2)
+    j11, j12, j21, j22 = jacobian(q1, q2, l1, l2)
+    z1, z2 = fk(q1, q2, l1, l2)
     f1, f2 = agent_force(kind, t, z1, z2, agents)
     tau1 = tau[0] + sign * (j11 * f1 + j21 * f2)
     tau2 = tau[1] + sign * (j12 * f1 + j22 * f2)
-    a1, a2, _, _, _ = accel(x[0], x[1], x[2], x[3], tau1, tau2, theta[0], theta[1], l1, l2, gx,
-                            gy)
-    out = np.empty(4)
-    out[0], out[1], out[2], out[3] = x[2], x[3], a1, a2
-    return out
+    a1, a2, _, _, _ = accel(q1, q2, v1, v2, tau1, tau2, theta[0], theta[1], l1, l2, gx, gy)
+    return a1, a2
 
 
 @njit(cache=True)
 def plant_step(x, tau, t, dt, sign, kind, agents, theta, geo, substeps):
-    """`RobotPlant.step`: RK4 over ``[t, t + dt]`` with ``tau`` held."""
+    """`RobotPlant.step`: RK4 over ``[t, t + dt]`` with ``tau`` held, on scalars."""
     h = dt / substeps
+    q1, q2, v1, v2 = x[0], x[1], x[2], x[3]
     for i in range(substeps):
         ti = t + i * h
-        k1 = plant_accel(ti, x, tau, sign, kind, agents, theta, geo)
-        k2 = plant_accel(ti + 0.5 * h, x + (0.5 * h) * k1, tau, sign, kind, agents, theta, geo)
-        k3 = plant_accel(ti + 0.5 * h, x + (0.5 * h) * k2, tau, sign, kind, agents, theta, geo)
-        k4 = plant_accel(ti + h, x + h * k3, tau, sign, kind, agents, theta, geo)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
+        c = 0.5 * h
+        a1, a2 = plant_accel(ti, q1, q2, v1, v2, tau, sign, kind, agents, theta, geo)
+        k1 = (v1, v2, a1, a2)
+        b1, b2 = plant_accel(ti + c, q1 + c * k1[0], q2 + c * k1[1], v1 + c * k1[2],
+                             v2 + c * k1[3], tau, sign, kind, agents, theta, geo)
+        k2 = (v1 + c * k1[2], v2 + c * k1[3], b1, b2)
+        d1, d2 = plant_accel(ti + c, q1 + c * k2[0], q2 + c * k2[1], v1 + c * k2[2],
+                             v2 + c * k2[3], tau, sign, kind, agents, theta, geo)
+        k3 = (v1 + c * k2[2], v2 + c * k2[3], d1, d2)
+        e1, e2 = plant_accel(ti + h, q1 + h * k3[0], q2 + h * k3[1], v1 + h * k3[2],
+                             v2 + h * k3[3], tau, sign, kind, agents, theta, geo)
+        k4 = (v1 + h * k3[2], v2 + h * k3[3], e1, e2)
+        w = h / 6.0
+        q1 = q1 + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        q2 = q2 + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        v1 = v1 + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        v2 = v2 + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+    out = np.empty(4)
+    out[0], out[1], out[2], out[3] = q1, q2, v1, v2
+    return out
 
 
 @njit(cache=True)
@@ -337,20 +353,20 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
     tau_prev = np.zeros((2, 2))
     t_obs = 0.0
     l1, l2 = geo[0], geo[1]
+    # per-sample values, reused: y samples; estimates q̂, v̂, â, f̂, θ̂ per side
+    y = np.empty((2, 2))
+    eq = np.empty((2, 2))
+    ev = np.empty((2, 2))
+    ea = np.empty((2, 2))
+    ef = np.empty((2, 2))
+    eth = np.empty((2, 2))
     for k in range(n_steps):
         t = k * dt
         # 1 sense
-        y = np.empty((2, 2))
-        y[0], y[1] = xm[:2].copy(), xs[:2].copy()
-        if noise_std > 0.0:
-            y[0] = xm[:2] + noise_std * noise[k, 0]
-            y[1] = xs[:2] + noise_std * noise[k, 1]
-        # 2 estimate: q̂, v̂, â, f̂, θ̂ per side
-        eq = np.empty((2, 2))
-        ev = np.empty((2, 2))
-        ea = np.empty((2, 2))
-        ef = np.empty((2, 2))
-        eth = np.empty((2, 2))
+        for i in range(2):
+            y[0, i] = xm[i] + noise_std * noise[k, 0, i] if noise_std > 0.0 else xm[i]
+            y[1, i] = xs[i] + noise_std * noise[k, 1, i] if noise_std > 0.0 else xs[i]
+        # 2 estimate
         h_obs = t - t_obs
         for s in range(2):
             if obs_kind == 0:
