@@ -107,11 +107,14 @@ def _pair_deriv(x, P, tau, sign, geo, Q, kb, y, Rinv, out_x, out_P):
     # Ṗ = F P + (F P)ᵀ + Q, symmetric: fill the upper triangle, mirror it
     for i in range(8):
         for k in range(i, 8):
-            v = Q[i, k]
+            a = 0.0
             if i < 4:
-                v += P[i + 2, k] if i < 2 else GP[i - 2, k]
+                a = P[i + 2, k] if i < 2 else GP[i - 2, k]
+            b = 0.0
             if k < 4:
-                v += P[k + 2, i] if k < 2 else GP[k - 2, i]
+                b = P[k + 2, i] if k < 2 else GP[k - 2, i]
+            # the reference's order: (F P + (F P)ᵀ) + Q
+            v = (a + b) + Q[i, k]
             out_P[i, k] = v
             out_P[k, i] = v
     if kb:
