@@ -51,11 +51,11 @@ def _minv_times(i11, i12, i22, a, b, c, d):
 
 
 @njit(cache=True)
-def _accel_rows(x, tau, sign, geo):
+def _accel_rows(x, tau, sign, geo, G):
     """Drift (17a) as ``(a1, a2)`` and the two non-trivial rows ``G = F[2:4, :]`` of (19).
 
     `eaob_drift_jac` written in scalars (no temporary arrays): the other rows of ``F`` are
-    constant (``∂q̇/∂v = I``, zeros), so ``F P`` needs only ``G @ P``.
+    constant (``∂q̇/∂v = I``, zeros), so ``F P`` needs only ``G @ P``. ``G`` (2, 8) is filled.
     """
     l1, l2, gx, gy = geo[0], geo[1], geo[2], geo[3]
     q1, q2, v1, v2, f1, f2, t1, t2 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
@@ -72,7 +72,6 @@ def _accel_rows(x, tau, sign, geo):
     w11, w12, w21 = -2.0 * h * v2, -2.0 * h * (v1 + v2), 2.0 * h * v1
     y11, y12, y22 = regressor(q1, q2, v1, v2, a1, a2, l1, l2, gx, gy)
     d11, d22 = jtd(q1, q2, f1, f2, l1, l2)
-    G = np.empty((2, 8))
     # ∂a/∂q = −M⁻¹ inner + s M⁻¹ ∂(Jᵀ f)/∂q
     p00, p01, p10, p11 = _minv_times(i11, i12, i22, g11, n12, g21, n22)
     r00, r01, r10, r11 = _minv_times(i11, i12, i22, d11, d22, d22, d22)
@@ -87,17 +86,17 @@ def _accel_rows(x, tau, sign, geo):
     # ∂a/∂θ = −M⁻¹ Y(q, v, a)
     p00, p01, p10, p11 = _minv_times(i11, i12, i22, y11, y12, 0.0, y22)
     G[0, 6], G[0, 7], G[1, 6], G[1, 7] = -p00, -p01, -p10, -p11
-    return a1, a2, G
+    return a1, a2
 
 
 @njit(cache=True)
-def _pair_deriv(x, P, tau, sign, geo, Q, kb, y, Rinv, out_x, out_P):
-    """``(ẋ, Ṗ)`` of the CD-EKF / Kalman–Bucy ODEs into ``out_x``, ``out_P``."""
-    a1, a2, G = _accel_rows(x, tau, sign, geo)
+def _pair_deriv(x, P, tau, sign, geo, Q, kb, y, Rinv, out_x, out_P, G, GP):
+    """``(ẋ, Ṗ)`` of the CD-EKF / Kalman–Bucy ODEs into ``out_x``, ``out_P`` (``G``, ``GP``:
+    work arrays)."""
+    a1, a2 = _accel_rows(x, tau, sign, geo, G)
     out_x[0], out_x[1], out_x[2], out_x[3] = x[2], x[3], a1, a2
     out_x[4:] = 0.0
     # F P has rows 0, 1 = P's rows 2, 3, rows 2, 3 = G P, rows 4..7 = 0
-    GP = np.empty((2, 8))
     for i in range(2):
         for k in range(8):
             acc = 0.0
@@ -137,6 +136,8 @@ def eaob_step(x, P, dt, tau, y, sign, geo, Q, R, R_d, HtRinv, H, disc, substeps)
     """
     kb = disc == 0
     Rinv = HtRinv[:2, :]
+    x = x.copy()
+    P = P.copy()
     if dt > 0.0:
         Qi = Q if disc != 2 else np.zeros((8, 8))
         h = dt / substeps
@@ -144,28 +145,42 @@ def eaob_step(x, P, dt, tau, y, sign, geo, Q, R, R_d, HtRinv, H, disc, substeps)
         kp = np.empty((4, 8, 8))
         xs = np.empty(8)
         Ps = np.empty((8, 8))
-        x = x.copy()
-        P = P.copy()
+        G = np.empty((2, 8))
+        GP = np.empty((2, 8))
         for _ in range(substeps):
-            _pair_deriv(x, P, tau, sign, geo, Qi, kb, y, Rinv, kx[0], kp[0])
+            _pair_deriv(x, P, tau, sign, geo, Qi, kb, y, Rinv, kx[0], kp[0], G, GP)
             for stage, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
                 for i in range(8):
                     xs[i] = x[i] + c * kx[stage - 1, i]
                     for k in range(8):
                         Ps[i, k] = P[i, k] + c * kp[stage - 1, i, k]
-                _pair_deriv(xs, Ps, tau, sign, geo, Qi, kb, y, Rinv, kx[stage], kp[stage])
+                _pair_deriv(xs, Ps, tau, sign, geo, Qi, kb, y, Rinv, kx[stage], kp[stage], G,
+                            GP)
             w = h / 6.0
             for i in range(8):
                 x[i] = x[i] + w * (kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i])
                 for k in range(8):
                     P[i, k] = P[i, k] + w * (kp[0, i, k] + 2.0 * kp[1, i, k] + 2.0 * kp[2, i, k]
                                              + kp[3, i, k])
-        P = 0.5 * (P + P.T)
+        _symmetrise(P)
         if disc == 2:
-            P = P + Q
+            for i in range(8):
+                for k in range(8):
+                    P[i, k] = P[i, k] + Q[i, k]
     if not kb:
         x, P = _joseph(x, P, y, R_d)
     return x, P
+
+
+@njit(cache=True)
+def _symmetrise(P):
+    """``P ← (P + Pᵀ) / 2`` in place."""
+    n = P.shape[0]
+    for i in range(n):
+        for k in range(i + 1, n):
+            m = 0.5 * (P[i, k] + P[k, i])
+            P[i, k] = m
+            P[k, i] = m
 
 
 @njit(cache=True)
@@ -195,7 +210,8 @@ def _joseph(x, P, y, R):
         for k in range(8):
             Pn[i, k] += (K[i, 0] * (R[0, 0] * K[k, 0] + R[0, 1] * K[k, 1])
                          + K[i, 1] * (R[1, 0] * K[k, 0] + R[1, 1] * K[k, 1]))
-    return xn, 0.5 * (Pn + Pn.T)
+    _symmetrise(Pn)
+    return xn, Pn
 
 
 @njit(cache=True)
@@ -373,7 +389,7 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
         h_obs = t - t_obs
         for s in range(2):
             if obs_kind == 0:
-                X[s], P[s] = eaob_step(X[s].copy(), P[s].copy(), h_obs, tau_prev[s], y[s],
+                X[s], P[s] = eaob_step(X[s], P[s], h_obs, tau_prev[s], y[s],
                                        signs[s], geo, eaob_Q[s], eaob_R[s], R_d[s], HtRinv[s],
                                        H, disc, obs_substeps)
                 eq[s], ev[s], ef[s], eth[s] = X[s, :2], X[s, 2:4], X[s, 4:6], X[s, 6:]

@@ -36,6 +36,11 @@ NOISY = ("paper/noise", "paper/both")
 FINE_DT = 1e-4
 
 
+def _disc_changes(base: tuple, disc: str, default: str) -> tuple:
+    """Overrides of a discretisation-study run."""
+    return base if disc == default else base + (("eaob.discretisation", disc),)
+
+
 def plan(seeds: int, duration: float, engine: str = "fast") -> list[RunSpec]:
     """Every run of the study."""
     specs = [dataclasses.replace(s, engine=engine) for s in _plan(seeds, duration)]
@@ -51,9 +56,10 @@ def _plan(seeds: int, duration: float) -> list[RunSpec]:
             specs += [RunSpec(pid, obs, s, base, keep_trajectory=(s == 0)) for s in range(n)]
     specs.append(RunSpec("paper/params", "eaob", 0, (("duration", 2 * duration),)))
     for pid in figures.PRESETS:
+        default = load_scenario(pid).eaob.discretisation
         for disc in DISCRETISATIONS:
-            if disc != load_scenario(pid).eaob.discretisation:
-                specs.append(RunSpec(pid, "eaob", 0, base + (("eaob.discretisation", disc),)))
+            if disc != default:
+                specs.append(RunSpec(pid, "eaob", 0, _disc_changes(base, disc, default)))
         for obs in OBSERVERS:
             specs.append(RunSpec(pid, obs, 0, base + (
                 ("dt", FINE_DT), ("plant.substeps", 1), ("eaob.substeps", 1),
@@ -120,7 +126,7 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
     for pid in figures.PRESETS:
         default = load_scenario(pid).eaob.discretisation
         for disc in DISCRETISATIONS:
-            changes = base if disc == default else base + (("eaob.discretisation", disc),)
+            changes = _disc_changes(base, disc, default)
             study.append((pid, "eaob", disc, 1e-3,
                           results[RunSpec(pid, "eaob", 0, changes).key].metrics))
         study.append((pid, "nicosia", "–", 1e-3, group(pid, "nicosia")[0]))
