@@ -15,13 +15,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from . import __version__
+from ._files import atomic_dir
 from .metrics import compute_metrics, finite_or_none
 from .observers import OBSERVERS
 from .scenarios import (
@@ -148,20 +147,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def _write_atomically(out: Path, traj: Trajectory, scenario_toml: str, metrics: dict[str, Any],
                       force: bool) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with atomic_dir(out, force) as tmp:
         traj.save(tmp / "trajectory.npz")
         (tmp / "scenario.toml").write_text(scenario_toml, encoding="utf-8")
         (tmp / "metrics.json").write_text(
             json.dumps(finite_or_none(metrics), indent=2, allow_nan=False) + "\n",
             encoding="utf-8")
-        if out.exists() and force:
-            shutil.rmtree(out)
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def _fmt(values: list[float | None], scale: float = 1.0) -> str:

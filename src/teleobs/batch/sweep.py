@@ -7,16 +7,13 @@ and ``summary.md`` (per grid point: mean and 95% interval over seeds of every me
 
 from __future__ import annotations
 
-import csv
-import io
 import itertools
 import json
-import shutil
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
+from .._files import atomic_dir, to_csv
 from ..metrics import ERRORS, finite_or_none
 from ..scenarios import load_scenario
 from .jobs import ProgressBar, RunSpec, run_all
@@ -90,33 +87,16 @@ def sweep(scenario: str, seeds: int, out: Path, fixed: dict[str, Any] | None = N
             row[f"{c}.mean"] = None if s.mean is None else s.mean[a]
             row[f"{c}.ci95"] = None if s.half_width is None else s.half_width[a]
         summary_rows.append(row)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        (tmp / "runs.csv").write_text(_csv(run_rows))
-        (tmp / "summary.csv").write_text(_csv(summary_rows))
+    with atomic_dir(out, force) as tmp:
+        (tmp / "runs.csv").write_text(to_csv(run_rows))
+        (tmp / "summary.csv").write_text(to_csv(summary_rows))
         (tmp / "summary.md").write_text(_summary_md(summary_rows, gkeys))
         (tmp / "sweep.json").write_text(json.dumps(finite_or_none({
             "scenario": scenario, "seeds": seeds, "fixed": fixed, "grid": grid,
             "engine": engine, "runs": len(specs),
             "seconds": round(seconds, 3)}), indent=2) + "\n")
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return {"runs": len(specs), "points": len(points), "seconds": seconds,
             "summary": summary_rows}
-
-
-def _csv(rows: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
-    return buf.getvalue()
 
 
 def _summary_md(rows: list[dict[str, Any]], gkeys: list[str]) -> str:

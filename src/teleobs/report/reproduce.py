@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
-import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from .._files import atomic_dir, to_csv
 from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
 from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
@@ -29,7 +28,7 @@ from ..scenarios import load_scenario
 from . import figures
 from .claims import claims_markdown, evaluate
 from .html import markdown_table, page
-from .tables import metrics_markdown, metrics_rows, study_markdown, to_csv
+from .tables import metrics_markdown, metrics_rows, study_markdown
 
 OBSERVERS = ("eaob", "nicosia")
 NOISY = ("paper/noise", "paper/both")
@@ -70,23 +69,15 @@ def _plan(seeds: int, duration: float) -> list[RunSpec]:
 def reproduce(out: Path, seeds: int = 10, jobs: int | None = None, duration: float = 10.0,
               force: bool = False, quiet: bool = False, engine: str = "fast") -> dict[str, Any]:
     """Run the study and write ``out`` in one move; returns the claims as dicts."""
-    if out.exists() and not force:
+    if out.exists() and not force:  # before hours of runs, not after
         raise FileExistsError(f"--out {str(out)!r} already exists (use --force to replace it)")
     start = time.perf_counter()
     specs = plan(seeds, duration, engine)
     progress = None if quiet else ProgressBar("reproduce")
     results = run_all(specs, jobs, progress)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with atomic_dir(out, force) as tmp:
         claims = _write(tmp, specs, results, seeds, duration, time.perf_counter() - start, jobs,
                         quiet)
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return claims
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 from typing import Any
 
 from ..batch.stats import summarise
@@ -43,16 +41,6 @@ def metrics_rows(groups: dict[tuple[str, str], list[dict[str, Any]]]) -> list[di
                 row[f"final_theta_{side}_hat.{i}"] = None if s.mean is None else s.mean[i - 1]
         rows.append(row)
     return rows
-
-
-def to_csv(rows: list[dict[str, Any]]) -> str:
-    """CSV with a header line; missing values empty."""
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
-    return buf.getvalue()
 
 
 def _pair(row: dict[str, Any], name: str, scale: float = 1.0, ci: bool = True) -> str:
@@ -112,4 +100,4 @@ def study_markdown(entries: list[tuple[str, str, str, float, dict[str, Any]]]) -
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["metrics_markdown", "metrics_rows", "study_markdown", "to_csv"]
+__all__ = ["metrics_markdown", "metrics_rows", "study_markdown"]
