@@ -9,6 +9,8 @@ new process does not compile again.
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -55,8 +57,24 @@ def arrays_of(sc: Scenario) -> tuple:
     )
 
 
+_announced = False
+
+
+def _announce_compile() -> None:
+    """Say so on stderr when the engine has to be compiled (no cached copy yet)."""
+    global _announced
+    if _announced or run.signatures:
+        return
+    _announced = True
+    cache = Path(__file__).parent / "__pycache__"
+    if not any(cache.glob("loop.run-*.nbi")):
+        print("teleobs: compiling the simulation engine (once; about a minute)...",
+              file=sys.stderr, flush=True)
+
+
 def run_fast(sc: Scenario) -> tuple[dict[str, np.ndarray], str, float | None, str | None]:
     """``(arrays, status, t_diverged, reason)`` with status ``"ok"`` or ``"diverged"``."""
+    _announce_compile()
     args = arrays_of(sc)
     rec, k, code, value = run(*args)
     n_steps = args[0]
