@@ -128,25 +128,35 @@ def _pair_deriv(x, P, tau, sign, geo, Q, kb, y, Rinv, out_x, out_P, G, GP):
 
 
 @njit(cache=True)
+def eaob_work():
+    """Scratch arrays of `eaob_step_inplace` (allocate once, reuse every sample)."""
+    return (np.empty((4, 8)), np.empty((4, 8, 8)), np.empty(8), np.empty((8, 8)),
+            np.empty((2, 8)), np.empty((2, 8)), np.empty((8, 2)), np.empty((8, 8)),
+            np.zeros((8, 8)))
+
+
+@njit(cache=True)
 def eaob_step(x, P, dt, tau, y, sign, geo, Q, R, R_d, HtRinv, H, disc, substeps):
-    """One EAOB step (`ExtendedActiveObserver.step`); returns the new ``(x, P)``.
+    """One EAOB step (`ExtendedActiveObserver.step`); returns the new ``(x, P)``."""
+    x = x.copy()
+    P = P.copy()
+    eaob_step_inplace(x, P, dt, tau, y, sign, geo, Q, R_d, HtRinv, disc, substeps, eaob_work())
+    return x, P
+
+
+@njit(cache=True)
+def eaob_step_inplace(x, P, dt, tau, y, sign, geo, Q, R_d, HtRinv, disc, substeps, work):
+    """`eaob_step` updating ``x`` (8,) and ``P`` (8, 8) in place with scratch ``work``.
 
     Same mathematics as the reference (RK4 on the mean and covariance ODEs, Joseph update),
     written as loops over the non-zero structure of ``F`` and ``H``.
     """
+    kx, kp, xs, Ps, G, GP, K, AP, Z = work
     kb = disc == 0
     Rinv = HtRinv[:2, :]
-    x = x.copy()
-    P = P.copy()
     if dt > 0.0:
-        Qi = Q if disc != 2 else np.zeros((8, 8))
+        Qi = Q if disc != 2 else Z
         h = dt / substeps
-        kx = np.empty((4, 8))
-        kp = np.empty((4, 8, 8))
-        xs = np.empty(8)
-        Ps = np.empty((8, 8))
-        G = np.empty((2, 8))
-        GP = np.empty((2, 8))
         for _ in range(substeps):
             _pair_deriv(x, P, tau, sign, geo, Qi, kb, y, Rinv, kx[0], kp[0], G, GP)
             for stage, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
@@ -168,8 +178,7 @@ def eaob_step(x, P, dt, tau, y, sign, geo, Q, R, R_d, HtRinv, H, disc, substeps)
                 for k in range(8):
                     P[i, k] = P[i, k] + Q[i, k]
     if not kb:
-        x, P = _joseph(x, P, y, R_d)
-    return x, P
+        _joseph(x, P, y, R_d, K, AP)
 
 
 @njit(cache=True)
@@ -184,34 +193,29 @@ def _symmetrise(P):
 
 
 @njit(cache=True)
-def _joseph(x, P, y, R):
-    """`observers.ekf.correct` for ``H = [I 0 0 0]`` (2 measured states)."""
+def _joseph(x, P, y, R, K, AP):
+    """`observers.ekf.correct` for ``H = [I 0 0 0]``, updating ``x`` and ``P`` in place."""
     # S = H P Hᵀ + R; K = P Hᵀ S⁻¹ by the 2×2 inverse
     s00, s01 = P[0, 0] + R[0, 0], P[0, 1] + R[0, 1]
     s10, s11 = P[1, 0] + R[1, 0], P[1, 1] + R[1, 1]
     det = s00 * s11 - s01 * s10
     i00, i01, i10, i11 = s11 / det, -s01 / det, -s10 / det, s00 / det
-    K = np.empty((8, 2))
     for i in range(8):
         K[i, 0] = P[i, 0] * i00 + P[i, 1] * i10
         K[i, 1] = P[i, 0] * i01 + P[i, 1] * i11
     r0, r1 = y[0] - x[0], y[1] - x[1]
-    xn = x + K[:, 0] * r0 + K[:, 1] * r1
+    for i in range(8):
+        x[i] = x[i] + (K[i, 0] * r0 + K[i, 1] * r1)
     # P = A P Aᵀ + K R Kᵀ, using A = I − K H: only columns 0, 1 of A differ from I
-    AP = np.empty((8, 8))
     for i in range(8):
         for k in range(8):
             AP[i, k] = P[i, k] - K[i, 0] * P[0, k] - K[i, 1] * P[1, k]
-    Pn = np.empty((8, 8))
     for i in range(8):
         for k in range(8):
-            Pn[i, k] = AP[i, k] - AP[i, 0] * K[k, 0] - AP[i, 1] * K[k, 1]
-    for i in range(8):
-        for k in range(8):
-            Pn[i, k] += (K[i, 0] * (R[0, 0] * K[k, 0] + R[0, 1] * K[k, 1])
-                         + K[i, 1] * (R[1, 0] * K[k, 0] + R[1, 1] * K[k, 1]))
-    _symmetrise(Pn)
-    return xn, Pn
+            P[i, k] = (AP[i, k] - AP[i, 0] * K[k, 0] - AP[i, 1] * K[k, 1]
+                       + (K[i, 0] * (R[0, 0] * K[k, 0] + R[0, 1] * K[k, 1])
+                          + K[i, 1] * (R[1, 0] * K[k, 0] + R[1, 1] * K[k, 1])))
+    _symmetrise(P)
 
 
 @njit(cache=True)
@@ -370,6 +374,7 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
         nq[s], nv[s] = q0, v0
     integral = np.zeros(2)
     tau_prev = np.zeros((2, 2))
+    work = eaob_work()
     t_obs = 0.0
     l1, l2 = geo[0], geo[1]
     # per-sample values, reused: y samples; estimates q̂, v̂, â, f̂, θ̂ per side
@@ -389,9 +394,8 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
         h_obs = t - t_obs
         for s in range(2):
             if obs_kind == 0:
-                X[s], P[s] = eaob_step(X[s], P[s], h_obs, tau_prev[s], y[s],
-                                       signs[s], geo, eaob_Q[s], eaob_R[s], R_d[s], HtRinv[s],
-                                       H, disc, obs_substeps)
+                eaob_step_inplace(X[s], P[s], h_obs, tau_prev[s], y[s], signs[s], geo,
+                                  eaob_Q[s], R_d[s], HtRinv[s], disc, obs_substeps, work)
                 eq[s], ev[s], ef[s], eth[s] = X[s, :2], X[s, 2:4], X[s, 4:6], X[s, 6:]
                 a1, a2 = eaob_accel(X[s], tau_prev[s], signs[s], geo)
                 ea[s, 0], ea[s, 1] = a1, a2
