@@ -59,6 +59,10 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
     force has not come to the operator's, `check_settled`) or ``"diverged"``: a run that
     diverges stops at the first unhealthy sample (`check_health`), and the trajectory then
     holds the samples before it, the time and the reason.
+
+    ``engine="fast"`` runs the compiled twin (`teleobs.fast`) of the loop below;
+    ``"reference"`` runs this readable loop, as does any call given its own ``system`` (custom
+    components are not compiled). Both give the same trajectory to round-off.
     """
     if seed is not None:
         sc = dataclasses.replace(sc, seed=seed)
