@@ -28,8 +28,8 @@ Discretisations (``discretisation``), all with the torque held over the sample p
     sampled covariance equivalent to a measurement intensity ``R`` (Jazwinski 1970, §7.2).
     The default because the measurements *are* samples: this is the standard filter for a
     continuous model observed at discrete times, it agrees with ``"kalman-bucy"`` to first
-    order in ``Ts``, and with the paper's numbers it is the form whose noise-free runs settle
-    (the reproduction's discretisation study shows all three).
+    order in ``Ts``, and with the paper's numbers it is the only one of the three under which
+    ``paper/nominal`` settles (the reproduction's discretisation study shows all three).
 ``"kalman-bucy"``
     (18a)-(18b) as printed: the continuous filter integrated between samples, with the newest
     sample ``y_k`` held over the interval that ends at it. ``Q``, ``R`` are intensities. A
