@@ -71,8 +71,18 @@ def _whole_run(args):
 
 
 # paper/params with the EAOB adapts θ̂ through a fast transient that amplifies round-off: it
-# reaches 1.3e-9 (measured), above the 1e-9 the other seven runs keep.
+# reaches 1.3e-9 (measured), above the 1e-9 the other seven runs keep; a 1e-15 rad change of q0
+# moves the run by 5.5e-10 within one engine (test below), so 1e-9 is at the problem's own
+# conditioning and only bit-identical arithmetic would meet it.
 WHOLE_RUN_TOL = {("paper/params", "eaob"): 5e-9}
+
+
+def test_params_eaob_amplifies_round_off():
+    """A 1e-15 rad change of q0 moves paper/params (EAOB, 10 s) by more than 2e-10 of the
+    torque scale: the same order as the engines' 1.3e-9."""
+    a = simulate(load_scenario("paper/params", {"observer": "eaob"}))
+    b = simulate(load_scenario("paper/params", {"observer": "eaob", "robot.q0": [1e-15, 0.0]}))
+    assert np.abs(a.tau_s - b.tau_s).max() > 2e-10 * (1 + np.abs(a.tau_s).max())
 
 
 @pytest.mark.slow

@@ -66,9 +66,12 @@ def _announce_compile() -> None:
     if _announced or run.signatures:
         return
     _announced = True
-    cache = Path(__file__).parent / "__pycache__"
-    if not any(cache.glob("loop.run-*.nbi")):
-        print("teleobs: compiling the simulation engine (once; about a minute)...",
+    from numba import config
+
+    # numba keeps the cache beside the module, or under $NUMBA_CACHE_DIR
+    cache = Path(config.CACHE_DIR) if config.CACHE_DIR else Path(__file__).parent / "__pycache__"
+    if not any(cache.rglob("loop.run-*.nbi")):
+        print("teleobs: compiling the simulation engine (once; about half a minute)...",
               file=sys.stderr, flush=True)
 
 

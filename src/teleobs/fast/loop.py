@@ -9,6 +9,10 @@ Parameter vectors (float64 arrays; numba has no dataclasses):
 - ``agents = [A1, A2, ω, k, rest1, rest2]`` (operator step, environment spring);
 - observers: ``kind`` 0 EAOB, 1 Nicosia; EAOB ``disc`` 0 kalman-bucy, 1 cd-ekf, 2 discrete;
 - gains as 2×2 matrices, covariances as 8×8 / 2×2 matrices.
+
+The EAOB's helpers are ``inline="always"``: numba increfs and decrefs every array argument of a
+call, which cost more than the arithmetic (10.3 → 6.6 µs a sample once inlined and with the
+controllers in scalars).
 """
 
 from __future__ import annotations
@@ -34,6 +38,12 @@ def mv2(M, v):
 
 
 @njit(cache=True)
+def _mv(M, a, b):
+    """``M @ [a, b]`` for a 2×2 ``M``, as two scalars."""
+    return M[0, 0] * a + M[0, 1] * b, M[1, 0] * a + M[1, 1] * b
+
+
+@njit(cache=True)
 def eaob_accel(x, tau, sign, geo):
     """Model acceleration at ``x`` under ``tau`` (`ExtendedActiveObserver.drift`)."""
     l1, l2, gx, gy = geo[0], geo[1], geo[2], geo[3]
@@ -50,7 +60,7 @@ def _minv_times(i11, i12, i22, a, b, c, d):
     return i11 * a + i12 * c, i11 * b + i12 * d, i12 * a + i22 * c, i12 * b + i22 * d
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _accel_rows(x, tau, sign, geo, G):
     """Drift (17a) as ``(a1, a2)`` and the two non-trivial rows ``G = F[2:4, :]`` of (19).
 
@@ -89,7 +99,7 @@ def _accel_rows(x, tau, sign, geo, G):
     return a1, a2
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _pair_deriv(x, P, tau, sign, geo, Q, kb, y, Rinv, out_x, out_P, G, GP):
     """``(ẋ, Ṗ)`` of the CD-EKF / Kalman–Bucy ODEs into ``out_x``, ``out_P`` (``G``, ``GP``:
     work arrays)."""
@@ -144,7 +154,7 @@ def eaob_step(x, P, dt, tau, y, sign, geo, Q, R, R_d, HtRinv, H, disc, substeps)
     return x, P
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def eaob_step_inplace(x, P, dt, tau, y, sign, geo, Q, R_d, HtRinv, disc, substeps, work):
     """`eaob_step` updating ``x`` (8,) and ``P`` (8, 8) in place with scratch ``work``.
 
@@ -181,7 +191,7 @@ def eaob_step_inplace(x, P, dt, tau, y, sign, geo, Q, R_d, HtRinv, disc, substep
         _joseph(x, P, y, R_d, K, AP)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _symmetrise(P):
     """``P ← (P + Pᵀ) / 2`` in place."""
     n = P.shape[0]
@@ -192,7 +202,7 @@ def _symmetrise(P):
             P[k, i] = m
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _joseph(x, P, y, R, K, AP):
     """`observers.ekf.correct` for ``H = [I 0 0 0]``, updating ``x`` and ``P`` in place."""
     # S = H P Hᵀ + R; K = P Hᵀ S⁻¹ by the 2×2 inverse
@@ -310,7 +320,8 @@ def plant_accel(t, q1, q2, v1, v2, tau, sign, kind, agents, theta, geo):
 
 @njit(cache=True)
 def plant_step(x, tau, t, dt, sign, kind, agents, theta, geo, substeps):
-    """`RobotPlant.step`: RK4 over ``[t, t + dt]`` with ``tau`` held, on scalars."""
+    """`RobotPlant.step`: RK4 over ``[t, t + dt]`` with ``tau`` held, on scalars; updates
+    ``x = [q1, q2, v1, v2]`` in place."""
     h = dt / substeps
     q1, q2, v1, v2 = x[0], x[1], x[2], x[3]
     for i in range(substeps):
@@ -332,9 +343,7 @@ def plant_step(x, tau, t, dt, sign, kind, agents, theta, geo, substeps):
         q2 = q2 + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
         v1 = v1 + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
         v2 = v2 + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-    out = np.empty(4)
-    out[0], out[1], out[2], out[3] = q1, q2, v1, v2
-    return out
+    x[0], x[1], x[2], x[3] = q1, q2, v1, v2
 
 
 @njit(cache=True)
@@ -396,9 +405,10 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
             if obs_kind == 0:
                 eaob_step_inplace(X[s], P[s], h_obs, tau_prev[s], y[s], signs[s], geo,
                                   eaob_Q[s], R_d[s], HtRinv[s], disc, obs_substeps, work)
-                eq[s], ev[s], ef[s], eth[s] = X[s, :2], X[s, 2:4], X[s, 4:6], X[s, 6:]
-                a1, a2 = eaob_accel(X[s], tau_prev[s], signs[s], geo)
-                ea[s, 0], ea[s, 1] = a1, a2
+                for i in range(2):
+                    eq[s, i], ev[s, i] = X[s, i], X[s, 2 + i]
+                    ef[s, i], eth[s, i] = X[s, 4 + i], X[s, 6 + i]
+                ea[s, 0], ea[s, 1] = eaob_accel(X[s], tau_prev[s], signs[s], geo)
             else:
                 nq[s], nv[s] = nicosia_step(nq[s].copy(), nv[s].copy(), h_obs, tau_prev[s],
                                             y[s], nic_K1[s], nic_K2[s], theta0, geo,
@@ -410,40 +420,52 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
                 ea[s] = nicosia_accel(nq[s], nv[s], tau_prev[s], e, nic_K2[s], theta0, geo)
                 eq[s], ev[s], eth[s] = nq[s], nv[s], theta0
         t_obs = t
-        # 3 communicate (ideal) and 4 control
+        # 3 communicate (ideal) and 4 control, (11)-(14) in scalars (no temporaries)
         j11, j12, j21, j22 = jacobian(eq[0, 0], eq[0, 1], l1, l2)
-        jt = mat2(j11, j21, j12, j22)
-        err = mv2(jt, ef[0] - ef[1])
-        integral = integral + dt * err
-        q_f = mv2(K_mc, err) + mv2(K_mic, integral)
-        a_m = -mv2(K_md, ev[0]) + mv2(K_mp, q_f - eq[0])
-        t1, t2 = inverse_dynamics(eq[0, 0], eq[0, 1], ev[0, 0], ev[0, 1], a_m[0], a_m[1],
+        d1, d2 = ef[0, 0] - ef[1, 0], ef[0, 1] - ef[1, 1]
+        # err = Jᵀ (f̂_h − f̂_e)
+        err1, err2 = j11 * d1 + j21 * d2, j12 * d1 + j22 * d2
+        integral[0] = integral[0] + dt * err1
+        integral[1] = integral[1] + dt * err2
+        c1, c2 = _mv(K_mc, err1, err2)
+        i1, i2 = _mv(K_mic, integral[0], integral[1])
+        qf1, qf2 = c1 + i1, c2 + i2
+        b1, b2 = _mv(K_md, ev[0, 0], ev[0, 1])
+        p1, p2 = _mv(K_mp, qf1 - eq[0, 0], qf2 - eq[0, 1])
+        am1, am2 = -b1 + p1, -b2 + p2
+        t1, t2 = inverse_dynamics(eq[0, 0], eq[0, 1], ev[0, 0], ev[0, 1], am1, am2,
                                   eth[0, 0], eth[0, 1], geo[0], geo[1], geo[2], geo[3])
-        tau_m = np.array([t1, t2]) - mv2(jt, ef[0])
-        a_s = ea[0] + mv2(K_sd, ev[0] - ev[1]) + mv2(K_sp, eq[0] - eq[1])
-        t1, t2 = inverse_dynamics(eq[1, 0], eq[1, 1], ev[1, 0], ev[1, 1], a_s[0], a_s[1],
+        tm1 = t1 - (j11 * ef[0, 0] + j21 * ef[0, 1])
+        tm2 = t2 - (j12 * ef[0, 0] + j22 * ef[0, 1])
+        b1, b2 = _mv(K_sd, ev[0, 0] - ev[1, 0], ev[0, 1] - ev[1, 1])
+        p1, p2 = _mv(K_sp, eq[0, 0] - eq[1, 0], eq[0, 1] - eq[1, 1])
+        as1, as2 = (ea[0, 0] + b1) + p1, (ea[0, 1] + b2) + p2
+        t1, t2 = inverse_dynamics(eq[1, 0], eq[1, 1], ev[1, 0], ev[1, 1], as1, as2,
                                   eth[1, 0], eth[1, 1], geo[0], geo[1], geo[2], geo[3])
         j11, j12, j21, j22 = jacobian(eq[1, 0], eq[1, 1], l1, l2)
-        tau_s = np.array([t1, t2]) + mv2(mat2(j11, j21, j12, j22), ef[1])
+        ts1 = t1 + (j11 * ef[1, 0] + j21 * ef[1, 1])
+        ts2 = t2 + (j12 * ef[1, 0] + j22 * ef[1, 1])
         # 6 record (before 5, which overwrites the state)
-        r = rec[k]
-        r[0], r[1], r[2], r[3] = xm[:2], xm[2:], xs[:2], xs[2:]
-        r[4], r[5] = y[0], y[1]
-        r[6], r[7], r[8], r[9] = eq[0], ev[0], eq[1], ev[1]
         zm1, zm2 = fk(xm[0], xm[1], l1, l2)
         zs1, zs2 = fk(xs[0], xs[1], l1, l2)
-        r[10, 0], r[10, 1], r[11, 0], r[11, 1] = zm1, zm2, zs1, zs2
         fh1, fh2 = agent_force(0, t, zm1, zm2, agents)
         fe1, fe2 = agent_force(1, t, zs1, zs2, agents)
+        r = rec[k]
+        for i in range(2):
+            r[0, i], r[1, i], r[2, i], r[3, i] = xm[i], xm[2 + i], xs[i], xs[2 + i]
+            r[4, i], r[5, i] = y[0, i], y[1, i]
+            r[6, i], r[7, i], r[8, i], r[9, i] = eq[0, i], ev[0, i], eq[1, i], ev[1, i]
+            r[14, i], r[15, i], r[16, i], r[17, i] = ef[0, i], ef[1, i], eth[0, i], eth[1, i]
+        r[10, 0], r[10, 1], r[11, 0], r[11, 1] = zm1, zm2, zs1, zs2
         r[12, 0], r[12, 1], r[13, 0], r[13, 1] = fh1, fh2, fe1, fe2
-        r[14], r[15], r[16], r[17] = ef[0], ef[1], eth[0], eth[1]
-        r[18], r[19] = tau_m, tau_s
+        r[18, 0], r[18, 1], r[19, 0], r[19, 1] = tm1, tm2, ts1, ts2
         # health, as `simulation.runner.check_health`
         for i in range(N_SIG):
             if not (np.isfinite(r[i, 0]) and np.isfinite(r[i, 1])):
                 return rec, k, i, 0.0
-        speed = max(np.abs(r[1]).max(), np.abs(r[3]).max(), np.abs(r[7]).max(),
-                    np.abs(r[9]).max())
+        speed = 0.0
+        for i in (1, 3, 7, 9):
+            speed = max(speed, abs(r[i, 0]), abs(r[i, 1]))
         if speed > max_speed:
             return rec, k, 20, speed
         if r[16, 0] <= 0.0 or r[16, 1] <= 0.0:
@@ -451,7 +473,7 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
         if r[17, 0] <= 0.0 or r[17, 1] <= 0.0:
             return rec, k, 22, 0.0
         # 5 actuate
-        xm = plant_step(xm, tau_m, t, dt, 1.0, 0, agents, theta, geo, plant_substeps)
-        xs = plant_step(xs, tau_s, t, dt, -1.0, 1, agents, theta, geo, plant_substeps)
-        tau_prev[0], tau_prev[1] = tau_m, tau_s
+        tau_prev[0, 0], tau_prev[0, 1], tau_prev[1, 0], tau_prev[1, 1] = tm1, tm2, ts1, ts2
+        plant_step(xm, tau_prev[0], t, dt, 1.0, 0, agents, theta, geo, plant_substeps)
+        plant_step(xs, tau_prev[1], t, dt, -1.0, 1, agents, theta, geo, plant_substeps)
     return rec, n_steps, -1, 0.0
