@@ -34,7 +34,7 @@ def test_run_writes_the_three_files(tmp_path, capsys):
                                                      "trajectory.npz"]
     m = json.loads((out / "metrics.json").read_text())
     # 50 ms in, the slave still feels (5, -5) N against an operator force near 0
-    assert m["status"] == "unsettled" and "f_e - f_h" in m["reason"]
+    assert m["status"] == "unsettled" and "f_h - f_e^" in m["reason"]
     for key in ("force_tracking_rms", "f_h_estimation_rms", "f_e_estimation_rms",
                 "position_tracking_rms"):
         assert len(m[key]["whole"]) == 2 and len(m[key]["second_half"]) == 2

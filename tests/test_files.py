@@ -2,7 +2,7 @@
 
 import pytest
 
-from teleobs._files import atomic_dir, to_csv
+from teleobs._files import OutputError, atomic_dir, to_csv
 
 
 def test_failure_leaves_nothing_behind(tmp_path):
@@ -29,7 +29,7 @@ def test_success_replaces_only_with_force(tmp_path):
     with atomic_dir(out) as d:
         (d / "a.txt").write_text("a")
     assert (out / "a.txt").exists()
-    with pytest.raises(FileExistsError), atomic_dir(out):
+    with pytest.raises(OutputError), atomic_dir(out):
         pass
     with atomic_dir(out, force=True) as d:
         (d / "b.txt").write_text("b")

@@ -53,7 +53,7 @@ def test_contact_force_meets_operator_force(runs, name):
 def test_a_run_that_does_not_settle_says_so(runs, name):
     _, status, reason, m = runs[name]
     assert status == "unsettled"
-    assert reason.startswith("f_e - f_h over the last 1 s")
+    assert reason.startswith("f_h - f_e^ over the last 1 s")
     assert np.abs(np.array(m["final_f_e"]) - np.array(m["final_f_h"])).max() > 0.06
 
 

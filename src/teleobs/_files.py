@@ -12,12 +12,27 @@ from pathlib import Path
 from typing import Any
 
 
+class OutputError(ValueError):
+    """An output location that cannot be used as asked; the message is one line."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """An interruption (Ctrl-C, SIGTERM) with a message saying what was kept."""
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Write ``path`` through a temporary file and a rename: never half a file."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+
+
 @contextmanager
 def atomic_dir(out: Path, force: bool = False) -> Iterator[Path]:
     """Yield a temporary directory beside ``out``; on success it replaces ``out`` in one move,
     on any failure (or interruption) it is removed and ``out`` is left as it was."""
     if out.exists() and not force:
-        raise FileExistsError(f"--out {str(out)!r} already exists (use --force to replace it)")
+        raise OutputError(f"--out {str(out)!r} already exists (use --force to replace it)")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
@@ -40,4 +55,4 @@ def to_csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-__all__ = ["atomic_dir", "to_csv"]
+__all__ = ["Interrupted", "OutputError", "atomic_dir", "to_csv", "write_atomically"]

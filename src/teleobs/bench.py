@@ -126,7 +126,7 @@ def bench_latency(sc: Any, calls: int) -> dict[str, float]:
     clock = time.perf_counter_ns
     for i in range(calls):
         t0 = clock()
-        x, P = eaob_step(x, P, dt, tau, y, -1.0, geo, Q, R, R_d, HtRinv, H, 1, sub)
+        x, P, _ = eaob_step(x, P, dt, tau, y, -1.0, geo, Q, R, R_d, HtRinv, H, 1, sub)
         lat[i] = clock() - t0
     lat /= 1e3
     return {"observer_step_p50_us": float(np.percentile(lat, 50)),

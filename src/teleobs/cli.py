@@ -5,9 +5,10 @@
     teleobs run SCENARIO|FILE.toml [--observer eaob|nicosia] [--seed N] [--set KEY=VALUE]...
                 --out DIR [--force]
     teleobs reproduce --out DIR [--seeds N] [--jobs J] [--duration S] [--force]
-    teleobs sweep SCENARIO --seeds N [--set KEY=VALUE]... [--jobs J] --out DIR [--force]
+    teleobs sweep SCENARIO --seeds N [--set KEY=VALUE]... [--jobs J] --out DIR [--force|--resume]
 
-Exit codes: 0 a completed simulation (also one that diverged: that is a result), 2 bad input.
+Exit codes: 0 a completed simulation (also one that diverged: that is a result), 2 bad input,
+130 interrupted (Ctrl-C or SIGTERM; nothing half-written is left).
 """
 
 from __future__ import annotations
@@ -15,12 +16,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any
 
 from . import __version__
-from ._files import atomic_dir
+from ._files import Interrupted, OutputError, atomic_dir
 from .metrics import compute_metrics, finite_or_none
 from .observers import OBSERVERS
 from .scenarios import (
@@ -63,7 +65,10 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--jobs", type=_positive_int, default=None,
                     help="worker processes (default: all cores)")
     sw.add_argument("--out", required=True, type=Path, help="output directory")
-    sw.add_argument("--force", action="store_true", help="replace an existing output directory")
+    sw.add_argument("--force", action="store_true", help="replace an existing output directory "
+                    "(and discard an interrupted sweep's DIR.partial)")
+    sw.add_argument("--resume", action="store_true", help="finish an interrupted sweep: run only "
+                    "what DIR.partial does not hold")
     sw.add_argument("--engine", choices=ENGINES, default="fast", help="as for run")
     be = sub.add_parser("bench", help="speed of the hot path against filterpy, as a table")
     be.add_argument("--json", type=Path, help="also write the figures to this JSON file")
@@ -174,6 +179,14 @@ def _summary(name: str, traj: Trajectory, m: dict[str, Any], out: Path) -> None:
           f"{_fmt(m['position_tracking_rms']['second_half'], 1e3)} mm")
     print(f"final theta^: master {_fmt(m['final_theta_m_hat'] or [])}, "
           f"slave {_fmt(m['final_theta_s_hat'] or [])}")
+    sm = m["samples"]
+    print(f"samples missing / rejected: master {sm['master']['missing']} / "
+          f"{sm['master']['rejected']}, slave {sm['slave']['missing']} / "
+          f"{sm['slave']['rejected']}")
+    if m["covariance"]:
+        c = m["covariance"]
+        print(f"covariance P: smallest eigenvalue {_fmt(c['min_eigenvalue'])}, largest "
+              f"condition number {_fmt(c['max_condition'])} (master, slave)")
     print(f"wrote {out}/trajectory.npz, scenario.toml, metrics.json")
 
 
@@ -192,9 +205,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.force:
         return _fail(f"--out {str(args.out)!r} already exists (use --force to replace it)")
     result = sweep(args.scenario, args.seeds, args.out, fixed, grid, args.jobs, args.engine,
-                   args.force)
+                   args.force, resume=args.resume)
+    resumed = f", {result['resumed']} kept from the interrupted sweep" if result["resumed"] else ""
     print(f"{result['runs']} runs ({result['points']} grid points × {args.seeds} seeds) in "
-          f"{result['seconds']:.1f} s")
+          f"{result['seconds']:.1f} s{resumed}")
     print((args.out / "summary.md").read_text(), end="")
     print(f"wrote {args.out}/runs.csv, summary.csv, summary.md, sweep.json")
     return 0
@@ -216,9 +230,25 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _on_sigterm(signum: int, frame: Any) -> None:
+    # handled like Ctrl-C: temporary outputs are removed on the way out
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``teleobs`` console script."""
     args = _parser().parse_args(argv)
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave signals alone
+        return _dispatch(args)
+    try:
+        return _dispatch(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     try:
         if args.command == "list":
             return cmd_list()
@@ -233,10 +263,14 @@ def main(argv: list[str] | None = None) -> int:
 
             return bench_main(args.json, args.quick)
         return cmd_run(args)
-    except ScenarioError as exc:
+    except (ScenarioError, OutputError) as exc:
         return _fail(str(exc))
+    except Interrupted as exc:
+        print(f"teleobs: {exc}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
-        return _fail("interrupted; nothing was written")
+        print("teleobs: interrupted; nothing was written", file=sys.stderr)
+        return 130
     except BrokenPipeError:
         # the reader (e.g. `| head`) went away: no traceback, and none at interpreter exit
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -108,3 +108,12 @@ def test_settling_judged_on_the_final_window():
     f_e[:, 1] += 0.07  # 3.5% of 2 N on axis 2
     why = check_settled(t, f_h, f_e, 1.0, 0.03)
     assert why is not None and "axis 2" in why and "3.5%" in why
+
+
+def test_settling_judges_the_mean_so_noise_alone_does_not_unsettle():
+    t = np.arange(0, 5.0, 1e-3)
+    f_h = np.full((t.size, 2), 2.0)
+    rng = np.random.default_rng(0)
+    f_e_hat = f_h + 0.3 * rng.standard_normal(f_h.shape)  # 15% RMS, zero mean
+    assert check_settled(t, f_h, f_e_hat, 1.0, 0.03) is None
+    assert check_settled(t, f_h, f_e_hat + 0.1, 1.0, 0.03) is not None  # a 5% offset

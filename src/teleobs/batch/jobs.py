@@ -6,11 +6,12 @@ Each `RunSpec` is complete: preset, observer, seed and overrides; a run is re-ru
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -70,31 +71,45 @@ def execute(spec: RunSpec) -> RunResult:
                      seconds)
 
 
+def _worker_init() -> None:
+    # Ctrl-C and SIGTERM are the parent's to handle: it terminates the pool
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
-            progress: Callable[[int, int, str], None] | None = None) -> dict[str, RunResult]:
-    """Run every spec, ``jobs`` worker processes at a time (all cores by default)."""
+            progress: Callable[[int, int, str], None] | None = None,
+            on_result: Callable[[RunResult], None] | None = None) -> dict[str, RunResult]:
+    """Run every spec, ``jobs`` worker processes at a time (all cores by default).
+
+    ``on_result`` sees each result as it arrives (in completion order). An exception or an
+    interruption in the parent terminates the workers at once.
+    """
     specs = list(specs)
     keys = [s.key for s in specs]
     if len(set(keys)) != len(keys):
         raise ValueError("duplicate run specs")
     jobs = jobs or os.cpu_count() or 1
     results: dict[str, RunResult] = {}
+
+    def take(i: int, res: RunResult) -> None:
+        results[res.spec.key] = res
+        if on_result:
+            on_result(res)
+        if progress:
+            progress(i + 1, len(specs), res.spec.key)
+
     if specs and any(s.engine == "fast" for s in specs):
         # compile (or load from the cache) once here: forked workers inherit it
         execute(RunSpec(specs[0].preset, specs[0].observer, 0, (("duration", 0.002),)))
-    if jobs == 1:
+    if jobs == 1 or len(specs) <= 1:
         for i, spec in enumerate(specs):
-            results[spec.key] = execute(spec)
-            if progress:
-                progress(i + 1, len(specs), spec.key)
+            take(i, execute(spec))
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(execute, s): s for s in specs}
-            for i, fut in enumerate(as_completed(futures)):
-                res = fut.result()
-                results[res.spec.key] = res
-                if progress:
-                    progress(i + 1, len(specs), res.spec.key)
+        # Pool.__exit__ terminates the workers, also on KeyboardInterrupt
+        with multiprocessing.get_context("fork").Pool(jobs, initializer=_worker_init) as pool:
+            for i, res in enumerate(pool.imap_unordered(execute, specs)):
+                take(i, res)
     return {k: results[k] for k in keys}
 
 

@@ -16,9 +16,10 @@ import numpy as np
 
 from ..observers import DISCRETISATIONS
 from ..scenarios import Scenario
-from ..simulation.build import as_matrix
+from ..simulation.build import as_matrix, build_sensor, gate_threshold
+from ..simulation.runner import EIG_EVERY, SIDES, generators
 from ..simulation.trajectory import SIGNALS
-from .loop import run
+from .loop import DIV_FORCE, DIV_INNOVATION, DIV_SPEED, DIV_THETA, run
 
 REASONS = [f"non-finite {name}" for name in list(SIGNALS)[1:]]
 
@@ -27,20 +28,27 @@ def arrays_of(sc: Scenario) -> tuple:
     """The positional arguments of `loop.run` for scenario ``sc``."""
     theta = np.array(sc.robot.theta, dtype=float)
     n_steps = int(math.floor(sc.duration / sc.dt + 1e-9)) + 1
-    rng = np.random.default_rng(sc.seed)
-    noise_std = math.sqrt(sc.sensor.noise_variance) if sc.sensor.noise_variance else 0.0
-    # the reference draws master then slave, two normals each, every sample
+    rng, fault_rng = generators(sc.seed)
+    se = sc.sensor
+    noise_std = math.sqrt(se.noise_variance) if se.noise_variance else 0.0
+    # the reference draws master then slave every sample: two normals each from the noise
+    # generator, and (with faults) three uniforms each from the fault generator
     noise = (rng.standard_normal((n_steps, 2, 2)) if noise_std > 0.0
-             else np.zeros((n_steps, 2, 2)))
+             else np.zeros((1, 2, 2)))
+    faults = (fault_rng.random((n_steps, 2, 3)) if build_sensor(sc).faulty
+              else np.zeros((1, 2, 3)))
     e, n = sc.eaob, sc.nicosia
     gm, gs = sc.controller.master, sc.controller.slave
+    lim = sc.limits
     return (
         n_steps, sc.dt,
         np.array([*sc.robot.link_lengths, *sc.robot.gravity], dtype=float),
         theta, np.array(sc.robot.q0, dtype=float), np.array(sc.robot.v0, dtype=float),
         np.array([*sc.operator.amplitude, sc.operator.bandwidth, sc.environment.stiffness,
                   *sc.environment.rest], dtype=float),
-        sc.plant.substeps, noise, noise_std,
+        sc.plant.substeps, noise, faults,
+        np.array([noise_std, se.dropout, se.outlier_probability, se.outlier_scale,
+                  se.resolution]),
         0 if sc.observer == "eaob" else 1,
         DISCRETISATIONS.index(e.discretisation),
         e.substeps if sc.observer == "eaob" else n.substeps,
@@ -49,12 +57,35 @@ def arrays_of(sc: Scenario) -> tuple:
         np.stack([as_matrix(e.master.R), as_matrix(e.slave.R)]),
         np.stack([as_matrix(e.master.P0), as_matrix(e.slave.P0)]),
         np.stack([np.array(e.master.f0, dtype=float), np.array(e.slave.f0, dtype=float)]),
+        gate_threshold(e.gate, 2),
         np.stack([as_matrix(n.master.K1), as_matrix(n.slave.K1)]),
         np.stack([as_matrix(n.master.K2), as_matrix(n.slave.K2)]),
         n.singular_threshold, n.damping,
         *(as_matrix(g) for g in (gm.K_mc, gm.K_mic, gm.K_md, gm.K_mp, gs.K_sd, gs.K_sp)),
-        sc.limits.max_speed,
+        np.array([lim.max_speed, lim.max_force, lim.max_innovation,
+                  float(lim.max_failed_samples)]),
     )
+
+
+def _reason(sc: Scenario, rec: np.ndarray, k: int, code: int, side: int, value: float) -> str:
+    """The reference's words (`simulation.runner.check_health`, `Health`) for a code of
+    `loop.run`."""
+    lim = sc.limits
+    if code < len(REASONS):
+        return REASONS[code]
+    if code == DIV_SPEED:
+        return f"joint speed {value:.3g} rad/s above limits.max_speed = {lim.max_speed:g}"
+    if code == DIV_THETA:
+        theta = rec[k, 16 + side]
+        return (f"{('theta_m_hat', 'theta_s_hat')[side]} = {np.array2string(theta, precision=4)}"
+                " left the physical range (> 0)")
+    if code == DIV_FORCE:
+        return (f"{('f_h_hat', 'f_e_hat')[side]} = {value:.3g} N above limits.max_force = "
+                f"{lim.max_force:g}")
+    if code == DIV_INNOVATION:
+        return (f"{SIDES[side]} innovation test failed on {int(value)} consecutive samples "
+                "(limits.max_failed_samples)")
+    return f"{SIDES[side]} EAOB covariance P is no longer positive definite"
 
 
 _announced = False
@@ -75,27 +106,23 @@ def _announce_compile() -> None:
               file=sys.stderr, flush=True)
 
 
-def run_fast(sc: Scenario) -> tuple[dict[str, np.ndarray], str, float | None, str | None]:
-    """``(arrays, status, t_diverged, reason)`` with status ``"ok"`` or ``"diverged"``."""
+def run_fast(sc: Scenario) -> tuple[dict[str, np.ndarray], str, float | None, str | None,
+                                    dict | None]:
+    """``(arrays, status, t_diverged, reason, covariance)`` with status ``"ok"`` or
+    ``"diverged"`` (`Trajectory` has the meaning of each)."""
     _announce_compile()
     args = arrays_of(sc)
-    rec, k, code, value = run(*args)
-    n_steps = args[0]
+    rec, k, code, side, value, cov = run(*args)
     arrays = {"t": np.arange(k) * sc.dt}
     for i, name in enumerate(list(SIGNALS)[1:]):
         arrays[name] = rec[:k, i, :].copy()
+    covariance = None
+    if sc.observer == "eaob" and np.isfinite(cov[:, 0]).all():
+        covariance = {"min_eigenvalue": cov[:, 0].tolist(), "max_condition": cov[:, 1].tolist(),
+                      "checked_every": EIG_EVERY}
     if code < 0:
-        return arrays, "ok", None, None
-    if code < len(REASONS):
-        reason = REASONS[code]
-    elif code == 20:
-        reason = f"joint speed {value:.3g} rad/s above limits.max_speed = {sc.limits.max_speed:g}"
-    else:
-        name = "theta_m_hat" if code == 21 else "theta_s_hat"
-        theta = rec[k, 16 if code == 21 else 17]
-        reason = f"{name} = {np.array2string(theta, precision=4)} left the physical range (> 0)"
-    del n_steps
-    return arrays, "diverged", k * sc.dt, reason
+        return arrays, "ok", None, None, covariance
+    return arrays, "diverged", k * sc.dt, _reason(sc, rec, k, code, side, value), covariance
 
 
 __all__ = ["arrays_of", "run_fast"]

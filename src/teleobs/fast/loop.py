@@ -25,7 +25,10 @@ from numba import njit
 from .planar2r import accel, fk, gravity_dq, inverse_dynamics, jacobian, jtd, mat2, regressor
 
 # signal order of the record columns (as `teleobs.simulation.trajectory.SIGNALS`, without t)
-N_SIG = 20
+N_SIG = 21
+# divergence codes of `run` after the non-finite ones (0 … N_SIG − 1)
+DIV_SPEED, DIV_THETA, DIV_FORCE, DIV_INNOVATION, DIV_COVARIANCE = 100, 101, 102, 103, 104
+EIG_EVERY = 10  # as `simulation.runner.EIG_EVERY`
 
 
 @njit(cache=True)
@@ -146,36 +149,54 @@ def eaob_work():
 
 
 @njit(cache=True)
-def eaob_step(x, P, dt, tau, y, sign, geo, Q, R, R_d, HtRinv, H, disc, substeps):
-    """One EAOB step (`ExtendedActiveObserver.step`); returns the new ``(x, P)``."""
+def eaob_step(x, P, dt, tau, y, sign, geo, Q, R, R_d, HtRinv, H, disc, substeps,
+              gate=math.inf):
+    """One EAOB step (`ExtendedActiveObserver.step`); returns the new ``(x, P, sample)``."""
     x = x.copy()
     P = P.copy()
-    eaob_step_inplace(x, P, dt, tau, y, sign, geo, Q, R_d, HtRinv, disc, substeps, eaob_work())
-    return x, P
+    sample = eaob_step_inplace(x, P, dt, tau, y, sign, geo, Q, R_d, HtRinv, disc, substeps,
+                               gate, eaob_work())
+    return x, P, sample
 
 
 @njit(cache=True, inline='always')
-def eaob_step_inplace(x, P, dt, tau, y, sign, geo, Q, R_d, HtRinv, disc, substeps, work):
-    """`eaob_step` updating ``x`` (8,) and ``P`` (8, 8) in place with scratch ``work``.
+def _nis(x, P, y, R):
+    """``rᵀ S⁻¹ r`` with ``r = y − x[:2]``, ``S = P[:2, :2] + R`` (`observers.ekf.nis`)."""
+    s00, s01 = P[0, 0] + R[0, 0], P[0, 1] + R[0, 1]
+    s10, s11 = P[1, 0] + R[1, 0], P[1, 1] + R[1, 1]
+    det = s00 * s11 - s01 * s10
+    r0, r1 = y[0] - x[0], y[1] - x[1]
+    return (r0 * (s11 * r0 - s01 * r1) + r1 * (-s10 * r0 + s00 * r1)) / det
+
+
+@njit(cache=True, inline='always')
+def eaob_step_inplace(x, P, dt, tau, y, sign, geo, Q, R_d, HtRinv, disc, substeps, gate, work):
+    """`eaob_step` updating ``x`` (8,) and ``P`` (8, 8) in place with scratch ``work``;
+    returns how the sample was used (0 used, 1 missing, 2 rejected by the gate).
 
     Same mathematics as the reference (RK4 on the mean and covariance ODEs, Joseph update),
-    written as loops over the non-zero structure of ``F`` and ``H``.
+    written as loops over the non-zero structure of ``F`` and ``H``. ``R_d`` is the sampled
+    measurement covariance (``R / Ts`` for kalman-bucy too, where only the gate uses it).
     """
     kx, kp, xs, Ps, G, GP, K, AP, Z = work
+    sample = 0 if (math.isfinite(y[0]) and math.isfinite(y[1])) else 1
     kb = disc == 0
+    if kb and sample == 0 and dt > 0.0 and gate < math.inf and _nis(x, P, y, R_d) > gate:
+        sample = 2
+    kb_used = kb and sample == 0
     Rinv = HtRinv[:2, :]
     if dt > 0.0:
         Qi = Q if disc != 2 else Z
         h = dt / substeps
         for _ in range(substeps):
-            _pair_deriv(x, P, tau, sign, geo, Qi, kb, y, Rinv, kx[0], kp[0], G, GP)
+            _pair_deriv(x, P, tau, sign, geo, Qi, kb_used, y, Rinv, kx[0], kp[0], G, GP)
             for stage, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
                 for i in range(8):
                     xs[i] = x[i] + c * kx[stage - 1, i]
                     for k in range(8):
                         Ps[i, k] = P[i, k] + c * kp[stage - 1, i, k]
-                _pair_deriv(xs, Ps, tau, sign, geo, Qi, kb, y, Rinv, kx[stage], kp[stage], G,
-                            GP)
+                _pair_deriv(xs, Ps, tau, sign, geo, Qi, kb_used, y, Rinv, kx[stage], kp[stage],
+                            G, GP)
             w = h / 6.0
             for i in range(8):
                 x[i] = x[i] + w * (kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i])
@@ -188,7 +209,45 @@ def eaob_step_inplace(x, P, dt, tau, y, sign, geo, Q, R_d, HtRinv, disc, substep
                 for k in range(8):
                     P[i, k] = P[i, k] + Q[i, k]
     if not kb:
-        _joseph(x, P, y, R_d, K, AP)
+        if sample == 0 and gate < math.inf and _nis(x, P, y, R_d) > gate:
+            sample = 2
+        if sample == 0:
+            _joseph(x, P, y, R_d, K, AP)
+    return sample
+
+
+@njit(cache=True, inline='always')
+def _is_healthy(P, L):
+    """`simulation.runner.covariance_ok`: a Cholesky factorisation of ``P`` (into ``L``) in
+    which a zero pivot is allowed only for a state decoupled from the others (a frozen one)."""
+    n = P.shape[0]
+    eps = 0.0
+    for j in range(n):
+        eps = max(eps, abs(P[j, j]))
+    eps *= 1e-14
+    for j in range(n):
+        d = P[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if d > eps:
+            L[j, j] = math.sqrt(d)
+            for i in range(j + 1, n):
+                a = P[i, j]
+                for k in range(j):
+                    a -= L[i, k] * L[j, k]
+                L[i, j] = a / L[j, j]
+        else:
+            if not d >= -eps:
+                return False
+            L[j, j] = 0.0
+            for i in range(j + 1, n):
+                a = P[i, j]
+                for k in range(j):
+                    a -= L[i, k] * L[j, k]
+                if not abs(a) <= eps:
+                    return False
+                L[i, j] = 0.0
+    return True
 
 
 @njit(cache=True, inline='always')
@@ -347,18 +406,29 @@ def plant_step(x, tau, t, dt, sign, kind, agents, theta, geo, substeps):
 
 
 @njit(cache=True)
-def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_std,
-        obs_kind, disc, obs_substeps, theta0, eaob_Q, eaob_R, eaob_P0, eaob_f0,
+def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, sensor,
+        obs_kind, disc, obs_substeps, theta0, eaob_Q, eaob_R, eaob_P0, eaob_f0, gate,
         nic_K1, nic_K2, nic_thr, nic_damp,
-        K_mc, K_mic, K_md, K_mp, K_sd, K_sp, max_speed):
-    """The loop of `simulation.system.step`, ``n_steps`` times; returns ``(rec, k, code, val)``.
+        K_mc, K_mic, K_md, K_mp, K_sd, K_sp, limits):
+    """The loop of `simulation.system.step`, ``n_steps`` times; returns
+    ``(rec, k, code, side, val, cov)``.
 
-    ``rec`` (n_steps, 20, 2) holds the signals of `SIGNALS` after ``t`` in order; ``k`` the
-    number of good rows; ``code`` −1 (completed), ``0 … 19`` (that signal went non-finite), 20
-    (speed above the limit, ``val`` the speed), 21/22 (master/slave θ̂ ≤ 0). ``noise`` is
-    (n_steps, 2, 2) standard normals (master, slave), drawn as the reference draws them.
-    ``eaob_*``/``nic_*`` arrays carry the master in ``[0]`` and the slave in ``[1]``.
+    ``rec`` (n_steps, N_SIG, 2) holds the signals of `SIGNALS` after ``t`` in order; ``k`` the
+    number of good rows; ``code`` −1 (completed), ``0 … N_SIG−1`` (that signal went
+    non-finite), or one of the ``DIV_*`` codes for ``side`` (0 master, 1 slave) with ``val``
+    the offending value. ``cov`` (2, 2): per side the smallest eigenvalue of ``P`` and the
+    largest condition number seen (checked every `EIG_EVERY` samples).
+
+    ``noise`` (n_steps, 2, 2) standard normals and ``faults`` (n_steps, 2, 3) uniforms
+    (master, slave), drawn as the reference draws them; ``sensor = [σ, dropout,
+    outlier_probability, outlier_scale, resolution]``; ``limits = [max_speed, max_force,
+    max_innovation, max_failed_samples]``. ``eaob_*``/``nic_*`` arrays carry the master in
+    ``[0]`` and the slave in ``[1]``.
     """
+    noise_std, dropout, p_out, out_scale, resolution = (sensor[0], sensor[1], sensor[2],
+                                                        sensor[3], sensor[4])
+    faulty = dropout > 0.0 or p_out > 0.0
+    max_speed, max_force, max_innov, max_failed = limits[0], limits[1], limits[2], limits[3]
     rec = np.empty((n_steps, N_SIG, 2))
     signs = np.array([1.0, -1.0])
     H = np.zeros((2, 8))
@@ -367,7 +437,7 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
     R_d = np.empty((2, 2, 2))
     HtRinv = np.empty((2, 8, 2))
     for s in range(2):
-        R_d[s] = eaob_R[s] / dt if disc == 1 else eaob_R[s]
+        R_d[s] = eaob_R[s] / dt if disc != 2 else eaob_R[s]
         HtRinv[s] = H.T @ np.linalg.inv(eaob_R[s])  # rows 0, 1 hold R⁻¹
     # states: true arms, observer means/covariances, Nicosia (q̂, v̂), controller integral
     xm = np.empty(4)
@@ -386,8 +456,16 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
     work = eaob_work()
     t_obs = 0.0
     l1, l2 = geo[0], geo[1]
-    # per-sample values, reused: y samples; estimates q̂, v̂, â, f̂, θ̂ per side
+    # per-sample values, reused: y samples (as they arrive, and the last that arrived);
+    # estimates q̂, v̂, â, f̂, θ̂ per side; how each sample was used
     y = np.empty((2, 2))
+    y_held = np.empty((2, 2))
+    y_held[0], y_held[1] = q0, q0
+    used = np.zeros(2)
+    failed = np.zeros(2)
+    cov = np.empty((2, 2))
+    cov[:, 0], cov[:, 1] = np.inf, 0.0
+    L = np.zeros((8, 8))
     eq = np.empty((2, 2))
     ev = np.empty((2, 2))
     ea = np.empty((2, 2))
@@ -395,25 +473,39 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
     eth = np.empty((2, 2))
     for k in range(n_steps):
         t = k * dt
-        # 1 sense
-        for i in range(2):
-            y[0, i] = xm[i] + noise_std * noise[k, 0, i] if noise_std > 0.0 else xm[i]
-            y[1, i] = xs[i] + noise_std * noise[k, 1, i] if noise_std > 0.0 else xs[i]
+        # 1 sense (`plant.sensors.PositionSensor.measure`)
+        for s in range(2):
+            for i in range(2):
+                qi = xm[i] if s == 0 else xs[i]
+                yi = qi + noise_std * noise[k, s, i] if noise_std > 0.0 else qi
+                if faulty and faults[k, s, 1 + i] < p_out:
+                    off = out_scale * noise_std
+                    yi = qi + (off if faults[k, s, 1 + i] < 0.5 * p_out else -off)
+                if resolution > 0.0:
+                    yi = resolution * math.floor(yi / resolution + 0.5)
+                y[s, i] = yi
+            if faulty and faults[k, s, 0] < dropout:
+                y[s, 0], y[s, 1] = np.nan, np.nan
+            elif math.isfinite(y[s, 0]) and math.isfinite(y[s, 1]):
+                y_held[s, 0], y_held[s, 1] = y[s, 0], y[s, 1]
         # 2 estimate
         h_obs = t - t_obs
         for s in range(2):
             if obs_kind == 0:
-                eaob_step_inplace(X[s], P[s], h_obs, tau_prev[s], y[s], signs[s], geo,
-                                  eaob_Q[s], R_d[s], HtRinv[s], disc, obs_substeps, work)
+                used[s] = eaob_step_inplace(X[s], P[s], h_obs, tau_prev[s], y[s], signs[s], geo,
+                                            eaob_Q[s], R_d[s], HtRinv[s], disc, obs_substeps,
+                                            gate, work)
                 for i in range(2):
                     eq[s, i], ev[s, i] = X[s, i], X[s, 2 + i]
                     ef[s, i], eth[s, i] = X[s, 4 + i], X[s, 6 + i]
                 ea[s, 0], ea[s, 1] = eaob_accel(X[s], tau_prev[s], signs[s], geo)
             else:
+                # a missing sample: the last one that arrived, held
+                used[s] = 0.0 if (math.isfinite(y[s, 0]) and math.isfinite(y[s, 1])) else 1.0
                 nq[s], nv[s] = nicosia_step(nq[s].copy(), nv[s].copy(), h_obs, tau_prev[s],
-                                            y[s], nic_K1[s], nic_K2[s], theta0, geo,
+                                            y_held[s], nic_K1[s], nic_K2[s], theta0, geo,
                                             obs_substeps)
-                e = y[s] - nq[s]
+                e = y_held[s] - nq[s]
                 j11, j12, j21, j22 = jacobian(nq[s, 0], nq[s, 1], l1, l2)
                 ef[s] = signs[s] * damped_inverse_transpose(mat2(j11, j12, j21, j22),
                                                             mv2(nic_K2[s], e), nic_thr, nic_damp)
@@ -453,27 +545,45 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, noise_st
         r = rec[k]
         for i in range(2):
             r[0, i], r[1, i], r[2, i], r[3, i] = xm[i], xm[2 + i], xs[i], xs[2 + i]
-            r[4, i], r[5, i] = y[0, i], y[1, i]
+            r[4, i], r[5, i] = y_held[0, i], y_held[1, i]
             r[6, i], r[7, i], r[8, i], r[9, i] = eq[0, i], ev[0, i], eq[1, i], ev[1, i]
             r[14, i], r[15, i], r[16, i], r[17, i] = ef[0, i], ef[1, i], eth[0, i], eth[1, i]
         r[10, 0], r[10, 1], r[11, 0], r[11, 1] = zm1, zm2, zs1, zs2
         r[12, 0], r[12, 1], r[13, 0], r[13, 1] = fh1, fh2, fe1, fe2
         r[18, 0], r[18, 1], r[19, 0], r[19, 1] = tm1, tm2, ts1, ts2
+        r[20, 0], r[20, 1] = used[0], used[1]
         # health, as `simulation.runner.check_health`
         for i in range(N_SIG):
             if not (np.isfinite(r[i, 0]) and np.isfinite(r[i, 1])):
-                return rec, k, i, 0.0
+                return rec, k, i, 0, 0.0, cov
         speed = 0.0
         for i in (1, 3, 7, 9):
             speed = max(speed, abs(r[i, 0]), abs(r[i, 1]))
         if speed > max_speed:
-            return rec, k, 20, speed
-        if r[16, 0] <= 0.0 or r[16, 1] <= 0.0:
-            return rec, k, 21, 0.0
-        if r[17, 0] <= 0.0 or r[17, 1] <= 0.0:
-            return rec, k, 22, 0.0
+            return rec, k, DIV_SPEED, 0, speed, cov
+        for s in range(2):
+            if r[16 + s, 0] <= 0.0 or r[16 + s, 1] <= 0.0:
+                return rec, k, DIV_THETA, s, 0.0, cov
+        for s in range(2):
+            force = max(abs(r[14 + s, 0]), abs(r[14 + s, 1]))
+            if force > max_force:
+                return rec, k, DIV_FORCE, s, force, cov
+        # `simulation.runner.Health`: sustained innovation failures, P positive definite
+        for s in range(2):
+            e_max = max(abs(y_held[s, 0] - eq[s, 0]), abs(y_held[s, 1] - eq[s, 1]))
+            failed[s] = failed[s] + 1.0 if (used[s] == 2.0 or e_max > max_innov) else 0.0
+            if failed[s] >= max_failed:
+                return rec, k, DIV_INNOVATION, s, failed[s], cov
+        if obs_kind == 0:
+            for s in range(2):
+                if not _is_healthy(P[s], L):
+                    return rec, k, DIV_COVARIANCE, s, 0.0, cov
+                if k % EIG_EVERY == 0:
+                    eig = np.linalg.eigvalsh(P[s])
+                    cov[s, 0] = min(cov[s, 0], eig[0])
+                    cov[s, 1] = max(cov[s, 1], eig[-1] / eig[0] if eig[0] > 0.0 else np.inf)
         # 5 actuate
         tau_prev[0, 0], tau_prev[0, 1], tau_prev[1, 0], tau_prev[1, 1] = tm1, tm2, ts1, ts2
         plant_step(xm, tau_prev[0], t, dt, 1.0, 0, agents, theta, geo, plant_substeps)
         plant_step(xs, tau_prev[1], t, dt, -1.0, 1, agents, theta, geo, plant_substeps)
-    return rec, n_steps, -1, 0.0
+    return rec, n_steps, -1, 0, 0.0, cov

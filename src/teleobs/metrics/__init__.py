@@ -7,8 +7,9 @@ Per task axis, over the whole run and over its second half (``t ≥ duration / 2
 - ``f_e_estimation_rms``: RMS of ``f_e − f̂_e`` (N);
 - ``position_tracking_rms``: RMS of ``Z_m − Z_s`` (m), master–slave task-space error.
 
-Plus the initial and final ``θ̂`` of each side, the final true and estimated forces, and the
-outcome. For a diverged run the scores cover the samples before the divergence; a window with
+Plus the initial and final ``θ̂`` of each side, the final true and estimated forces, the
+outcome, ``samples`` (per side: ``missing`` and ``rejected`` counts, `Trajectory.sample_status`)
+and ``covariance`` (EAOB: smallest eigenvalue and largest condition number of ``P`` seen). For a diverged run the scores cover the samples before the divergence; a window with
 no sample scores ``null``.
 """
 
@@ -54,6 +55,11 @@ def compute_metrics(traj: Trajectory) -> dict[str, Any]:
     if traj.n_steps:
         out["initial_theta_m_hat"] = traj.theta_m_hat[0].tolist()
         out["initial_theta_s_hat"] = traj.theta_s_hat[0].tolist()
+    status = traj.sample_status
+    out["samples"] = {side: {"missing": int(np.sum(status[:, i] == 1)),
+                             "rejected": int(np.sum(status[:, i] == 2))}
+                      for i, side in enumerate(("master", "slave"))}
+    out["covariance"] = traj.covariance
     last = -1 if traj.n_steps else None
     for name in ("theta_m_hat", "theta_s_hat", "f_h", "f_e", "f_h_hat", "f_e_hat", "z_s"):
         out[f"final_{name}"] = (getattr(traj, name)[last].tolist() if last is not None

@@ -20,13 +20,18 @@ from .._types import Vector
 class Measurement:
     """One position sample.
 
-    ``t`` sample time (s); ``q`` measured joint positions ``y = q + η`` (rad), (n,); ``tau`` the
-    joint torque held over the interval that ends at ``t`` (N·m), (n,).
+    ``t`` sample time (s); ``q`` measured joint positions ``y = q + η`` (rad), (n,), any
+    non-finite entry meaning the sample is missing; ``tau`` the joint torque held over the
+    interval that ends at ``t`` (N·m), (n,).
     """
 
     t: float
     q: Vector
     tau: Vector
+
+
+#: `ForceEstimate.sample`: how the observer used this step's position sample.
+USED, MISSING, REJECTED = 0, 1, 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,7 +41,8 @@ class ForceEstimate:
     ``q`` (rad), ``v`` (rad/s), ``a`` model acceleration at the estimate under the last torque
     (rad/s²), all (n,); ``f`` end-effector force (N), (m,): ``f̂_h`` on the master, ``f̂_e`` on
     the slave; ``theta`` the inertial parameters the observer uses, (p,) (estimated by the EAOB,
-    the fixed nominal values for Nicosia).
+    the fixed nominal values for Nicosia); ``sample``: `USED`, `MISSING` (a non-finite sample:
+    predict only) or `REJECTED` (failed the innovation gate: predict only).
     """
 
     q: Vector
@@ -44,6 +50,7 @@ class ForceEstimate:
     a: Vector
     f: Vector
     theta: Vector
+    sample: int = USED
 
 
 class ForceObserver(Protocol):
@@ -61,4 +68,4 @@ class ForceObserver(Protocol):
         ...
 
 
-__all__ = ["ForceEstimate", "ForceObserver", "Measurement"]
+__all__ = ["MISSING", "REJECTED", "USED", "ForceEstimate", "ForceObserver", "Measurement"]

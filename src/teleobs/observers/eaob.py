@@ -41,14 +41,15 @@ Discretisations (``discretisation``), all with the torque held over the sample p
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._types import Matrix, Vector
 from ..model import ManipulatorModel
-from .base import ForceEstimate, Measurement
-from .ekf import correct, kalman_bucy, propagate
+from .base import MISSING, REJECTED, USED, ForceEstimate, Measurement
+from .ekf import correct, kalman_bucy, nis, propagate
 
 DISCRETISATIONS = ("kalman-bucy", "cd-ekf", "discrete")
 
@@ -57,7 +58,8 @@ DISCRETISATIONS = ("kalman-bucy", "cd-ekf", "discrete")
 class EaobSettings:
     """Tuning of one EAOB. ``Q`` (nx, nx), ``R`` (n, n), ``P0`` (nx, nx); ``dt`` the sample
     period (s); ``substeps`` RK4 steps per sample; ``theta0`` (p,) and ``f0`` (m,) the initial
-    estimates of the parameters and the force."""
+    estimates of the parameters and the force; ``gate`` the largest normalised innovation
+    squared a sample may have to be used (``inf``: no gate)."""
 
     Q: Matrix
     R: Matrix
@@ -67,6 +69,7 @@ class EaobSettings:
     dt: float = 1e-3
     discretisation: str = "cd-ekf"
     substeps: int = 4
+    gate: float = math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,27 +148,46 @@ class ExtendedActiveObserver:
         return EaobState(t0, x, np.array(st.P0, dtype=float))
 
     def step(self, state: EaobState, meas: Measurement) -> tuple[EaobState, ForceEstimate]:
-        """Predict from ``state.t`` to ``meas.t`` under ``meas.tau``, then use ``meas.q``."""
+        """Predict from ``state.t`` to ``meas.t`` under ``meas.tau``, then use ``meas.q``.
+
+        A missing sample (any non-finite entry) or one whose normalised innovation squared
+        exceeds ``settings.gate`` is not used: the step predicts only. The gate is tested
+        against the predicted state (``kalman-bucy``: the state at the interval's start, with
+        the sampled equivalent ``R / Ts`` of the intensity).
+        """
         st = self.settings
         x, P = state.x, state.P
         dt = meas.t - state.t
-        tau = meas.tau
+        tau, y = meas.tau, meas.q
 
         def dj(xx: Vector) -> tuple[Vector, Matrix]:
             return self.drift_and_jacobian(xx, tau)
 
+        sample = USED if np.all(np.isfinite(y)) else MISSING
         if st.discretisation == "kalman-bucy":
+            R_gate = st.R / dt if dt > 0.0 else None
+            if (sample == USED and R_gate is not None and st.gate < math.inf
+                    and nis(x, P, y, self.H, R_gate) > st.gate):
+                sample = REJECTED
             # a continuous filter absorbs a sample only over time: none at the first sample
             if dt > 0.0:
-                x, P = kalman_bucy(x, P, dj, st.Q, self.H, self.R_inv, meas.q, dt, st.substeps)
+                if sample == USED:
+                    x, P = kalman_bucy(x, P, dj, st.Q, self.H, self.R_inv, y, dt, st.substeps)
+                else:
+                    x, P = propagate(x, P, dj, st.Q, dt, st.substeps)
         else:
             if dt > 0.0:
                 Q = st.Q if st.discretisation == "cd-ekf" else self._zero_Q
                 x, P = propagate(x, P, dj, Q, dt, st.substeps)
                 if st.discretisation == "discrete":
                     P = P + st.Q
-            x, P, _ = correct(x, P, meas.q, self.H, self.R_d)
-        return EaobState(meas.t, x, P), self.estimate(x, tau)
+            if sample == USED and st.gate < math.inf and nis(x, P, y, self.H, self.R_d) > st.gate:
+                sample = REJECTED
+            if sample == USED:
+                x, P, _ = correct(x, P, y, self.H, self.R_d)
+        est = self.estimate(x, tau)
+        return EaobState(meas.t, x, P), ForceEstimate(est.q, est.v, est.a, est.f, est.theta,
+                                                      sample)
 
     def estimate(self, x: Vector, tau: Vector) -> ForceEstimate:
         """The named estimate of state ``x``; ``a`` is the model acceleration under ``tau``."""

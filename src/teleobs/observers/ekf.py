@@ -86,6 +86,17 @@ def correct(
     return mean + K @ innovation, _sym(cov), innovation
 
 
+def nis(mean: Vector, cov: Matrix, y: Vector, H: Matrix, R: Matrix) -> float:
+    """Normalised innovation squared ``rᵀ S⁻¹ r``, ``r = y − H x``, ``S = H P Hᵀ + R``.
+
+    For a consistent filter it is chi-square distributed with ``len(y)`` degrees of freedom,
+    which makes it the standard outlier gate (Bar-Shalom, Li & Kirubarajan 2001, §5.4).
+    """
+    r = y - H @ mean
+    S = H @ cov @ H.T + R
+    return float(r @ np.linalg.solve(S, r))
+
+
 def _rk4_pair(deriv, x: Vector, P: Matrix, dt: float, substeps: int) -> tuple[Vector, Matrix]:
     h = dt / substeps
     for _ in range(substeps):
@@ -98,4 +109,4 @@ def _rk4_pair(deriv, x: Vector, P: Matrix, dt: float, substeps: int) -> tuple[Ve
     return x, P
 
 
-__all__ = ["correct", "kalman_bucy", "propagate"]
+__all__ = ["correct", "kalman_bucy", "nis", "propagate"]

@@ -36,7 +36,7 @@ import numpy as np
 from .._types import Matrix, Vector
 from ..model import ManipulatorModel
 from ..plant.integrators import integrate
-from .base import ForceEstimate, Measurement
+from .base import MISSING, USED, ForceEstimate, Measurement
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,11 +56,13 @@ class NicosiaSettings:
 
 @dataclass(frozen=True, slots=True)
 class NicosiaState:
-    """Time ``t`` (s), estimated positions ``q`` (rad) and velocities ``v`` (rad/s)."""
+    """Time ``t`` (s), estimated positions ``q`` (rad) and velocities ``v`` (rad/s), and the
+    last usable sample ``y`` (rad), held over missing ones."""
 
     t: float
     q: Vector
     v: Vector
+    y: Vector
 
 
 def damped_inverse_transpose(jac: Matrix, b: Vector, threshold: float, damping: float) -> Vector:
@@ -87,17 +89,25 @@ class NicosiaObserver:
 
     def init(self, q0: Vector, v0: Vector, t0: float = 0.0) -> NicosiaState:
         """Start at the given positions and velocities."""
-        return NicosiaState(t0, np.array(q0, dtype=float), np.array(v0, dtype=float))
+        return NicosiaState(t0, np.array(q0, dtype=float), np.array(v0, dtype=float),
+                            np.array(q0, dtype=float))
 
     def _accel(self, q: Vector, v: Vector, tau: Vector, e: Vector) -> Vector:
         # (20b): M⁻¹ (T − C v − g + K2 e)
         return self.model.forward_dynamics(q, v, tau + self.settings.K2 @ e, self.settings.theta)
 
     def step(self, state: NicosiaState, meas: Measurement) -> tuple[NicosiaState, ForceEstimate]:
-        """Integrate (20) from ``state.t`` to ``meas.t`` with ``meas.q`` held, then (21)."""
+        """Integrate (20) from ``state.t`` to ``meas.t`` with ``meas.q`` held, then (21).
+
+        A missing sample (any non-finite entry) is replaced by the last usable one: (20) has no
+        separate prediction, so holding the sample is its predict-only step. No gate: Nicosia
+        has no innovation covariance to test against.
+        """
         st = self.settings
         n = state.q.size
-        y, tau = meas.q, meas.tau
+        sample = USED if np.all(np.isfinite(meas.q)) else MISSING
+        y = meas.q if sample == USED else state.y
+        tau = meas.tau
         q, v = state.q, state.v
         dt = meas.t - state.t
         if dt > 0.0:
@@ -111,8 +121,8 @@ class NicosiaObserver:
         f = self.force_sign * damped_inverse_transpose(
             self.model.jacobian(q), st.K2 @ e, st.singular_threshold, st.damping)
         est = ForceEstimate(q=q.copy(), v=v.copy(), a=self._accel(q, v, tau, e), f=f,
-                            theta=np.array(st.theta, dtype=float))
-        return NicosiaState(meas.t, q, v), est
+                            theta=np.array(st.theta, dtype=float), sample=sample)
+        return NicosiaState(meas.t, q, v, np.array(y, dtype=float)), est
 
 
 __all__ = ["NicosiaObserver", "NicosiaSettings", "NicosiaState", "damped_inverse_transpose"]

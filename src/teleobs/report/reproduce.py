@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
-from .._files import atomic_dir, to_csv
+from .._files import OutputError, atomic_dir, to_csv
 from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
 from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
@@ -70,7 +70,7 @@ def reproduce(out: Path, seeds: int = 10, jobs: int | None = None, duration: flo
               force: bool = False, quiet: bool = False, engine: str = "fast") -> dict[str, Any]:
     """Run the study and write ``out`` in one move; returns the claims as dicts."""
     if out.exists() and not force:  # before hours of runs, not after
-        raise FileExistsError(f"--out {str(out)!r} already exists (use --force to replace it)")
+        raise OutputError(f"--out {str(out)!r} already exists (use --force to replace it)")
     start = time.perf_counter()
     specs = plan(seeds, duration, engine)
     progress = None if quiet else ProgressBar("reproduce")
@@ -163,11 +163,12 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
              f"noisy ones) in {seconds:.0f} s of wall time. <b>{passed} of {len(claims)} claims "
              f"pass.</b> Every run is listed with the command that repeats it in "
              f"<code>runs.json</code>.</p>"
-             "<p>Status: <i>ok</i> — completed and settled (the contact force within "
-             "<code>limits.settle_tolerance</code> of the operator's over the last "
+             "<p>Status: <i>ok</i> — completed and settled (the mean of f_h − f̂_e within "
+             "<code>limits.settle_tolerance</code> of max |f_h| over the last "
              "<code>limits.settle_window</code>); <i>unsettled</i> — completed, not settled; "
              "<i>diverged</i> — stopped at the first non-finite value, excessive speed or "
-             "θ̂ ≤ 0, and drawn up to that time. Claims are judged on the second half of each "
+             "force estimate, θ̂ ≤ 0, a covariance no longer positive definite or a sustained "
+             "innovation-test failure, and drawn up to that time. Claims are judged on the second half of each "
              "run against the thresholds shown; where the paper gives no number the note says "
              "how its words were read.</p>")
     sections = [

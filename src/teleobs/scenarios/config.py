@@ -23,7 +23,8 @@ def param(default: Any, unit: str, doc: str, check: str = "any", length: str | N
     """A scenario field: default, unit, doc and check (see `scenarios.io.check_value`).
 
     ``check``: ``"any"``, ``"positive"``, ``"nonneg"``, ``"int>0"``, ``"int>=0"``, ``"choice"``,
-    ``"text"``, ``"psd"`` (covariance, positive semi-definite), ``"pd"`` (positive definite).
+    ``"text"``, ``"psd"`` (covariance, positive semi-definite), ``"pd"`` (positive definite),
+    ``"probability"`` (0 ≤ x < 1), ``"gate"`` (0 < x ≤ 1).
     ``length``: the vector length symbol (``"n"``, ``"m"``, ``"p"``, ``"nx"``) or None (scalar).
     """
     meta = {"unit": unit, "doc": doc, "check": check, "length": length, "choices": choices}
@@ -80,6 +81,15 @@ class SensorConfig:
     """The joint position sensors of both arms: y = q + η."""
 
     noise_variance: float = param(0.0, "rad²", "variance of η per sample and joint", "nonneg")
+    dropout: float = param(0.0, "-", "probability that a sample (every joint) is missing; it "
+                           "arrives as NaN and the observers predict only", "probability")
+    outlier_probability: float = param(0.0, "-", "probability that a joint's sample is replaced "
+                                       "by q ± outlier_scale·σ (needs noise_variance > 0)",
+                                       "probability")
+    outlier_scale: float = param(100.0, "σ", "distance of an outlier from q, in noise standard "
+                                 "deviations", "positive")
+    resolution: float = param(0.0, "rad", "encoder quantisation step: y is rounded to a "
+                              "multiple of it (0: none; 9.6e-5 is a 16-bit encoder)", "nonneg")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -151,6 +161,9 @@ class EaobConfig:
     discretisation: str = param("cd-ekf", "-", "how (18) runs on samples: "
                                 + ", ".join(DISCRETISATIONS), "choice", choices=DISCRETISATIONS)
     substeps: int = param(2, "-", "RK4 steps per sample period for the filter ODEs", "int>0")
+    gate: float = param(0.99, "-", "innovation gate: a sample whose normalised innovation "
+                        "squared exceeds the chi²(n) quantile at this probability is rejected "
+                        "(predict only); 1 turns the gate off", "gate")
     master: EaobMasterConfig = section(EaobMasterConfig)
     slave: EaobSlaveConfig = section(EaobSlaveConfig)
 
@@ -177,14 +190,21 @@ class NicosiaConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class LimitsConfig:
-    """When a run counts as diverged (non-finite values always do) or as unsettled."""
+    """When a run counts as diverged (non-finite values and a covariance that is no longer
+    positive definite always do) or as unsettled."""
 
     max_speed: float = param(1000.0, "rad/s", "largest true or estimated joint speed",
                              "positive")
+    max_force: float = param(1e4, "N", "largest estimated force on any axis", "positive")
+    max_innovation: float = param(0.5, "rad", "a sample with |y − q̂| above this on any joint "
+                                  "fails the innovation test (so does a gated-out sample)",
+                                  "positive")
+    max_failed_samples: int = param(100, "-", "consecutive samples failing the innovation test "
+                                    "that count as divergence", "int>0")
     settle_window: float = param(1.0, "s", "final window judged for settling", "positive")
-    settle_tolerance: float = param(0.03, "-", "a completed run is 'unsettled' when the RMS of "
-                                    "f_e − f_h over the final window exceeds this fraction of "
-                                    "max |f_h|", "positive")
+    settle_tolerance: float = param(0.03, "-", "a completed run is 'unsettled' when the mean "
+                                    "of f_h − f̂_e over the final window exceeds this fraction "
+                                    "of max |f_h| on an axis", "positive")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -78,6 +78,10 @@ def scenario_from_dict(data: dict[str, Any], overrides: dict[str, Any] | None = 
     robot = _build(type(Scenario().robot), robot_data if isinstance(robot_data, dict) else {},
                    "robot.", {"n": 2, "m": 2, "p": 2, "nx": 8})
     sc = _build(Scenario, data, "", dimensions(robot))
+    if sc.sensor.outlier_probability > 0 and sc.sensor.noise_variance == 0:
+        raise ScenarioError(f"sensor.outlier_probability = {sc.sensor.outlier_probability:g}: "
+                            "outliers are measured in noise standard deviations; set "
+                            "sensor.noise_variance > 0")
     if sc.duration / sc.dt > MAX_SAMPLES:
         raise ScenarioError(f"duration = {sc.duration:g}: {sc.duration / sc.dt:.3g} samples at "
                             f"dt = {sc.dt:g} s, more than the {MAX_SAMPLES:.0e} a run may hold")
@@ -236,6 +240,10 @@ def _number(value: Any, check: str, fail: Any) -> float:
         raise fail("must be >= 0")
     if check == "pd" and not x > 0:
         raise fail("must be > 0")
+    if check == "probability" and not 0.0 <= x < 1.0:
+        raise fail("must be a probability in [0, 1)")
+    if check == "gate" and not 0.0 < x <= 1.0:
+        raise fail("must be a probability in (0, 1]")
     return x
 
 

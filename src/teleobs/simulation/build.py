@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from scipy.special import chdtri
 
 from ..channel import CHANNELS
 from ..controllers import MasterForceController, MasterGains, SlaveGains, SlavePositionController
@@ -34,6 +37,19 @@ def build_model(sc: Scenario) -> Planar2R:
                     gravity_vector=tuple(sc.robot.gravity))  # type: ignore[arg-type]
 
 
+def gate_threshold(probability: float, n: int) -> float:
+    """The chi²(n) quantile at ``probability``: the largest normalised innovation squared a
+    sample may have (``inf`` for ``probability = 1``, no gate)."""
+    return float(chdtri(n, 1.0 - probability)) if probability < 1.0 else math.inf
+
+
+def build_sensor(sc: Scenario) -> PositionSensor:
+    """Both arms' position sensors (identical)."""
+    s = sc.sensor
+    return PositionSensor(s.noise_variance, s.dropout, s.outlier_probability, s.outlier_scale,
+                          s.resolution)
+
+
 def build_observer(sc: Scenario, model: Planar2R, side: str) -> ForceObserver:
     """The observer of one side (``"master"`` or ``"slave"``) as the scenario says."""
     sign = MASTER if side == "master" else SLAVE
@@ -43,7 +59,8 @@ def build_observer(sc: Scenario, model: Planar2R, side: str) -> ForceObserver:
         settings = EaobSettings(Q=as_matrix(cfg.Q), R=as_matrix(cfg.R), P0=as_matrix(cfg.P0),
                                 theta0=theta0, f0=np.array(cfg.f0), dt=sc.dt,
                                 discretisation=sc.eaob.discretisation,
-                                substeps=sc.eaob.substeps)
+                                substeps=sc.eaob.substeps,
+                                gate=gate_threshold(sc.eaob.gate, model.nq))
         return ExtendedActiveObserver(model, settings, sign)
     cfg = getattr(sc.nicosia, side)
     nsettings = NicosiaSettings(K1=as_matrix(cfg.K1), K2=as_matrix(cfg.K2), theta=theta0,
@@ -59,7 +76,7 @@ def build(sc: Scenario) -> TeleopSystem:
     theta = np.array(sc.robot.theta)
     operator = FilteredStep(np.array(sc.operator.amplitude), sc.operator.bandwidth)
     environment = Spring(sc.environment.stiffness, np.array(sc.environment.rest))
-    sensor = PositionSensor(sc.sensor.noise_variance)
+    sensor = build_sensor(sc)
     gm, gs = sc.controller.master, sc.controller.slave
     return TeleopSystem(
         model=model,
@@ -82,4 +99,4 @@ def build(sc: Scenario) -> TeleopSystem:
     )
 
 
-__all__ = ["as_matrix", "build", "build_model", "build_observer"]
+__all__ = ["as_matrix", "build", "build_model", "build_observer", "build_sensor", "gate_threshold"]

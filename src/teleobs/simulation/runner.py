@@ -7,42 +7,117 @@ import math
 
 import numpy as np
 
+from ..observers.base import REJECTED
 from ..scenarios import Scenario, dump_scenario
+from ..scenarios.config import LimitsConfig
 from .build import build
 from .system import StepRecord, TeleopSystem, init, step
 from .trajectory import SIGNALS, Trajectory
 
 
-def check_health(rec: StepRecord, max_speed: float) -> str | None:
-    """Why this record means the run has diverged, or None if it has not."""
+def check_health(rec: StepRecord, limits: LimitsConfig) -> str | None:
+    """Why this record means the run has diverged, or None if it has not (one sample's tests;
+    the covariance and the sustained innovation test are `Health`'s)."""
     for name in SIGNALS:
         value = getattr(rec, name)
         if not np.all(np.isfinite(value)):
             return f"non-finite {name}"
     speed = max(np.abs(rec.v_m).max(), np.abs(rec.v_s).max(),
                 np.abs(rec.v_m_hat).max(), np.abs(rec.v_s_hat).max())
-    if speed > max_speed:
-        return f"joint speed {speed:.3g} rad/s above limits.max_speed = {max_speed:g}"
+    if speed > limits.max_speed:
+        return f"joint speed {speed:.3g} rad/s above limits.max_speed = {limits.max_speed:g}"
     for name in ("theta_m_hat", "theta_s_hat"):
         theta = getattr(rec, name)
         if np.any(theta <= 0.0):
             return f"{name} = {np.array2string(theta, precision=4)} left the physical range (> 0)"
+    for name in ("f_h_hat", "f_e_hat"):
+        force = float(np.abs(getattr(rec, name)).max())
+        if force > limits.max_force:
+            return f"{name} = {force:.3g} N above limits.max_force = {limits.max_force:g}"
     return None
 
 
-def check_settled(t: np.ndarray, f_h: np.ndarray, f_e: np.ndarray, window: float,
-                  tolerance: float) -> str | None:
-    """Why a completed run has not settled (``f_e → f_h``, so ``Z_s → rest + f_h / k``), or None.
+def covariance_ok(P: np.ndarray) -> bool:
+    """Whether ``P`` is a healthy covariance: a Cholesky factorisation exists, where a zero
+    pivot is allowed only for a state decoupled from the others (a frozen state, zero in ``Q``
+    and ``P0``); relative tolerance 1e-14 of the largest variance."""
+    n = P.shape[0]
+    eps = 1e-14 * float(np.abs(np.diag(P)).max())
+    L = np.zeros_like(P)
+    for j in range(n):
+        d = P[j, j] - L[j, :j] @ L[j, :j]
+        below = P[j + 1:, j] - L[j + 1:, :j] @ L[j, :j]
+        if d > eps:
+            L[j, j] = math.sqrt(d)
+            L[j + 1:, j] = below / L[j, j]
+        elif not (d >= -eps and np.all(np.abs(below) <= eps)):
+            return False
+    return True
 
-    Judged on the true forces over the final ``window`` seconds: the RMS of ``f_e − f_h`` on
-    each axis must be within ``tolerance`` of ``max |f_h|`` there.
+
+#: samples between eigenvalue checks of P (an 8×8 eigvalsh costs about as much as a sample)
+EIG_EVERY = 10
+SIDES = ("master", "slave")
+
+
+class Health:
+    """The tests that need more than one record: ``P`` healthy at every sample
+    (`covariance_ok`), its eigenvalues every `EIG_EVERY` samples, and the innovation test
+    failing on ``limits.max_failed_samples`` consecutive samples."""
+
+    def __init__(self, limits: LimitsConfig):
+        self.limits = limits
+        self.failed = [0, 0]
+        self.min_eig = [math.inf, math.inf]
+        self.max_cond = [0.0, 0.0]
+        self.seen = False
+
+    def check(self, k: int, rec: StepRecord, covs: tuple) -> str | None:
+        """Why the run has diverged at sample ``k``, or None."""
+        for i, (y, q_hat) in enumerate(((rec.y_m, rec.q_m_hat), (rec.y_s, rec.q_s_hat))):
+            fails = (rec.sample_status[i] == REJECTED
+                     or float(np.abs(y - q_hat).max()) > self.limits.max_innovation)
+            self.failed[i] = self.failed[i] + 1 if fails else 0
+            if self.failed[i] >= self.limits.max_failed_samples:
+                return (f"{SIDES[i]} innovation test failed on {self.failed[i]} consecutive "
+                        f"samples (limits.max_failed_samples)")
+        for i, P in enumerate(covs):
+            if P is None:
+                continue
+            if not covariance_ok(P):
+                return f"{SIDES[i]} EAOB covariance P is no longer positive definite"
+            if k % EIG_EVERY == 0:
+                eig = np.linalg.eigvalsh(P)
+                self.seen = True
+                self.min_eig[i] = min(self.min_eig[i], float(eig[0]))
+                cond = float(eig[-1] / eig[0]) if eig[0] > 0.0 else math.inf
+                self.max_cond[i] = max(self.max_cond[i], cond)
+        return None
+
+    def summary(self) -> dict | None:
+        """`Trajectory.covariance`, or None without a covariance."""
+        if not self.seen:
+            return None
+        return {"min_eigenvalue": self.min_eig, "max_condition": self.max_cond,
+                "checked_every": EIG_EVERY}
+
+
+def check_settled(t: np.ndarray, f_h: np.ndarray, f_e_hat: np.ndarray, window: float,
+                  tolerance: float) -> str | None:
+    """Why a completed run's force loop has not settled, or None.
+
+    The master law (11)-(13) drives ``f̂_e`` to ``f_h`` with integral action, so once it has
+    settled the mean of ``f_h − f̂_e`` over the final ``window`` seconds vanishes, with or
+    without sensor noise; it must be within ``tolerance`` of ``max |f_h|`` there on each axis.
+    (Sensor noise and the observer's own error are not settling failures: the metrics report
+    them, and the steady-state tests check the true ``f_e`` of noise-free runs.)
     """
     last = t >= t[-1] - window + 1e-12
-    err = np.sqrt(np.mean((f_e[last] - f_h[last]) ** 2, axis=0))
+    err = np.abs(np.mean(f_h[last] - f_e_hat[last], axis=0))
     scale = max(float(np.abs(f_h[last]).max()), 1e-9)
     worst = int(np.argmax(err))
     if err[worst] > tolerance * scale:
-        return (f"f_e - f_h over the last {window:g} s has RMS {err[worst]:.3g} N on axis "
+        return (f"f_h - f_e^ over the last {window:g} s has mean {err[worst]:.3g} N on axis "
                 f"{worst + 1}, {100 * err[worst] / scale:.1f}% of max |f_h| "
                 f"(limits.settle_tolerance = {100 * tolerance:g}%)")
     return None
@@ -55,8 +130,8 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
              engine: str = "fast") -> Trajectory:
     """Simulate ``sc`` (with ``seed`` replacing ``sc.seed`` if given).
 
-    ``status`` is ``"ok"`` (completed and settled), ``"unsettled"`` (completed, but the contact
-    force has not come to the operator's, `check_settled`) or ``"diverged"``: a run that
+    ``status`` is ``"ok"`` (completed and settled), ``"unsettled"`` (completed, but the force
+    loop has not brought f̂_e to f_h, `check_settled`) or ``"diverged"``: a run that
     diverges stops at the first unhealthy sample (`check_health`), and the trajectory then
     holds the samples before it, the time and the reason.
 
@@ -72,26 +147,30 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
         from ..fast import run_fast
 
         try:
-            arrays, status, t_div, reason = run_fast(sc)
+            arrays, status, t_div, reason, covariance = run_fast(sc)
         except Exception:  # noqa: BLE001 - e.g. a singular solve: let the reference say why
             return simulate(sc, system=system, engine="reference")
-        return _finish(sc, arrays, status, t_div, reason)
+        return _finish(sc, arrays, status, t_div, reason, covariance)
     system = system or build(sc)
-    rng = np.random.default_rng(sc.seed)
+    rng, fault_rng = generators(sc.seed)
     n_steps = int(math.floor(sc.duration / sc.dt + 1e-9)) + 1
     state = init(system)
+    health = Health(sc.limits)
     columns: dict[str, np.ndarray] = {}
     status, t_div, reason = "ok", None, None
     k = 0
     with np.errstate(all="ignore"):
         for k in range(n_steps):
             try:
-                state, rec = step(system, state, rng)
+                state, rec = step(system, state, rng, fault_rng)
             except (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, ValueError) as exc:
                 # math.sin(inf) and friends: the state has already blown up
                 status, t_div, reason = "diverged", k * sc.dt, f"{type(exc).__name__}: {exc}"
                 break
-            why = check_health(rec, sc.limits.max_speed)
+            why = check_health(rec, sc.limits)
+            if why is None:
+                why = health.check(k, rec, (getattr(state.obs_m, "P", None),
+                                            getattr(state.obs_s, "P", None)))
             if why is not None:
                 status, t_div, reason = "diverged", rec.t, why
                 break
@@ -104,19 +183,26 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
             k = n_steps
     arrays = {name: col[:k] for name, col in columns.items()} if columns else {
         name: np.empty((0,) if name == "t" else (0, 2)) for name in SIGNALS}
-    return _finish(sc, arrays, status, t_div, reason)
+    return _finish(sc, arrays, status, t_div, reason, health.summary())
+
+
+def generators(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The run's two generators: sensor noise (``default_rng(seed)``, as before faults
+    existed) and sensor faults (a child spawned from the same seed)."""
+    return (np.random.default_rng(seed),
+            np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,))))
 
 
 def _finish(sc: Scenario, arrays: dict[str, np.ndarray], status: str, t_div: float | None,
-            reason: str | None) -> Trajectory:
+            reason: str | None, covariance: dict | None) -> Trajectory:
     if status == "ok":
-        why = check_settled(arrays["t"], arrays["f_h"], arrays["f_e"], sc.limits.settle_window,
+        why = check_settled(arrays["t"], arrays["f_h"], arrays["f_e_hat"], sc.limits.settle_window,
                             sc.limits.settle_tolerance)
         if why is not None:
             status, reason = "unsettled", why
     return Trajectory(**arrays, duration=sc.duration, dt=sc.dt, seed=sc.seed,
                       observer=sc.observer, status=status, t_diverged=t_div, reason=reason,
-                      scenario_toml=dump_scenario(sc))
+                      covariance=covariance, scenario_toml=dump_scenario(sc))
 
 
-__all__ = ["check_health", "check_settled", "simulate"]
+__all__ = ["Health", "check_health", "covariance_ok", "check_settled", "generators", "simulate"]

@@ -2,7 +2,8 @@
 
 One period ``[t_k, t_k + dt)``, in this order (`step`):
 
-1. **sense**: ``y = q + η`` on each arm (the only use of the random generator).
+1. **sense**: ``y = q + η`` on each arm, with the sensor's faults (the only use of the random
+   generators: one for the noise, one for the faults); a missing sample arrives as NaN.
 2. **estimate**: each observer predicts from ``t_{k−1}`` to ``t_k`` under the torque that
    actually acted over that interval, then uses ``y_k``.
 3. **communicate**: master → slave ``(q̂_m, v̂_m, â_m)``, slave → master ``f̂_e``.
@@ -66,6 +67,8 @@ class TeleopState:
     ctrl_s: Any
     tau_m: Vector
     tau_s: Vector
+    y_m: Vector
+    y_s: Vector
 
     def time(self, dt: float) -> float:
         """``t_k = k·dt`` (computed from the index so that time does not drift)."""
@@ -97,6 +100,7 @@ class StepRecord:
     theta_s_hat: Vector
     tau_m: Vector
     tau_s: Vector
+    sample_status: Vector
 
 
 def init(system: TeleopSystem) -> TeleopState:
@@ -115,17 +119,23 @@ def init(system: TeleopSystem) -> TeleopState:
         ctrl_s=system.controller_s.init(),
         tau_m=zero,
         tau_s=zero,
+        y_m=q0.copy(),
+        y_s=q0.copy(),
     )
 
 
-def step(system: TeleopSystem, state: TeleopState,
-         rng: np.random.Generator) -> tuple[TeleopState, StepRecord]:
-    """Advance one sample period (module docstring); returns the new state and the record."""
+def step(system: TeleopSystem, state: TeleopState, rng: np.random.Generator,
+         fault_rng: np.random.Generator | None = None) -> tuple[TeleopState, StepRecord]:
+    """Advance one sample period (module docstring); returns the new state and the record.
+
+    The record's ``y_m``, ``y_s`` hold the last sample that arrived (a missing one is not
+    recorded as NaN); ``sample_status`` says how each observer used its sample.
+    """
     sy, dt = system, system.dt
     t = state.time(dt)
     # 1 sense
-    y_m = sy.sensor_m.measure(state.x_m.q, rng)
-    y_s = sy.sensor_s.measure(state.x_s.q, rng)
+    y_m = sy.sensor_m.measure(state.x_m.q, rng, fault_rng)
+    y_s = sy.sensor_s.measure(state.x_s.q, rng, fault_rng)
     # 2 estimate (the torques in the measurements are the ones held over the last period)
     obs_m, est_m = sy.observer_m.step(state.obs_m, Measurement(t, y_m, state.tau_m))
     obs_s, est_s = sy.observer_s.step(state.obs_s, Measurement(t, y_s, state.tau_s))
@@ -140,16 +150,20 @@ def step(system: TeleopSystem, state: TeleopState,
     x_m = sy.plant_m.step(state.x_m, tau_m, t, dt)
     x_s = sy.plant_s.step(state.x_s, tau_s, t, dt)
     # 6 record
+    held_m = y_m if np.all(np.isfinite(y_m)) else state.y_m
+    held_s = y_s if np.all(np.isfinite(y_s)) else state.y_s
     record = StepRecord(
         t=t, q_m=state.x_m.q, v_m=state.x_m.v, q_s=state.x_s.q, v_s=state.x_s.v,
-        y_m=y_m, y_s=y_s, q_m_hat=est_m.q, v_m_hat=est_m.v, q_s_hat=est_s.q, v_s_hat=est_s.v,
+        y_m=held_m, y_s=held_s, q_m_hat=est_m.q, v_m_hat=est_m.v, q_s_hat=est_s.q, v_s_hat=est_s.v,
         z_m=sy.model.forward_kinematics(state.x_m.q), z_s=sy.model.forward_kinematics(state.x_s.q),
         f_h=sy.plant_m.external_force(t, state.x_m), f_e=sy.plant_s.external_force(t, state.x_s),
         f_h_hat=est_m.f, f_e_hat=est_s.f, theta_m_hat=est_m.theta, theta_s_hat=est_s.theta,
         tau_m=tau_m, tau_s=tau_s,
+        sample_status=np.array([est_m.sample, est_s.sample], dtype=float),
     )
     new = TeleopState(k=state.k + 1, x_m=x_m, x_s=x_s, obs_m=obs_m, obs_s=obs_s, ch_ms=ch_ms,
-                      ch_sm=ch_sm, ctrl_m=ctrl_m, ctrl_s=ctrl_s, tau_m=tau_m, tau_s=tau_s)
+                      ch_sm=ch_sm, ctrl_m=ctrl_m, ctrl_s=ctrl_s, tau_m=tau_m, tau_s=tau_s,
+                      y_m=held_m, y_s=held_s)
     return new, record
 
 

@@ -23,8 +23,8 @@ SIGNALS: dict[str, tuple[str, str]] = {
     "v_m": ("rad/s", "master joint velocities (true)"),
     "q_s": ("rad", "slave joint positions (true)"),
     "v_s": ("rad/s", "slave joint velocities (true)"),
-    "y_m": ("rad", "master position samples (y = q + noise)"),
-    "y_s": ("rad", "slave position samples"),
+    "y_m": ("rad", "master position samples (y = q + noise; the last one that arrived)"),
+    "y_s": ("rad", "slave position samples (the last one that arrived)"),
     "q_m_hat": ("rad", "master observer's joint positions"),
     "v_m_hat": ("rad/s", "master observer's joint velocities"),
     "q_s_hat": ("rad", "slave observer's joint positions"),
@@ -39,6 +39,8 @@ SIGNALS: dict[str, tuple[str, str]] = {
     "theta_s_hat": ("kg·m²", "slave observer's θ (Nicosia: the fixed nominal θ)"),
     "tau_m": ("N·m", "master torque held over [t, t + dt)"),
     "tau_s": ("N·m", "slave torque held over [t, t + dt)"),
+    "sample_status": ("-", "how the [master, slave] observer used its sample: 0 used, "
+                      "1 missing (predict only), 2 rejected by the innovation gate"),
 }
 
 
@@ -48,7 +50,10 @@ class Trajectory:
 
     ``status`` is ``"ok"``, ``"unsettled"`` or ``"diverged"`` (`simulation.runner.simulate`);
     ``reason`` says why a run is not ok, ``t_diverged`` (s) when it diverged, and the arrays of
-    a diverged run stop at the last good sample. ``scenario_toml``
+    a diverged run stop at the last good sample. ``covariance`` (EAOB runs; None for Nicosia)
+    holds the health of each side's ``P``: ``min_eigenvalue`` and ``max_condition`` seen,
+    ``[master, slave]``, checked every ``checked_every`` samples (positive definiteness is
+    checked at every sample). ``scenario_toml``
     is the fully resolved scenario that produced the run; ``seed`` its seed.
     """
 
@@ -73,6 +78,7 @@ class Trajectory:
     theta_s_hat: Matrix
     tau_m: Matrix
     tau_s: Matrix
+    sample_status: Matrix
     duration: float
     dt: float
     seed: int
@@ -80,6 +86,7 @@ class Trajectory:
     status: str = "ok"
     t_diverged: float | None = None
     reason: str | None = None
+    covariance: dict | None = None
     scenario_toml: str = field(default="", repr=False)
 
     @property
