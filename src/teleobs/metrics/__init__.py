@@ -9,8 +9,9 @@ Per task axis, over the whole run and over its second half (``t ≥ duration / 2
 
 Plus the initial and final ``θ̂`` of each side, the final true and estimated forces, the
 outcome, ``samples`` (per side: ``missing`` and ``rejected`` counts, `Trajectory.sample_status`)
-and ``covariance`` (EAOB: smallest eigenvalue and largest condition number of ``P`` seen). For a diverged run the scores cover the samples before the divergence; a window with
-no sample scores ``null``.
+and ``covariance`` (EAOB: smallest eigenvalue and largest condition number of ``P`` seen).
+For a diverged run the scores cover the samples before the divergence; a window with no sample
+scores ``null``.
 """
 
 from __future__ import annotations

@@ -168,9 +168,9 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
              "<code>limits.settle_window</code>); <i>unsettled</i> — completed, not settled; "
              "<i>diverged</i> — stopped at the first non-finite value, excessive speed or "
              "force estimate, θ̂ ≤ 0, a covariance no longer positive definite or a sustained "
-             "innovation-test failure, and drawn up to that time. Claims are judged on the second half of each "
-             "run against the thresholds shown; where the paper gives no number the note says "
-             "how its words were read.</p>")
+             "innovation-test failure, and drawn up to that time. Claims are judged on the "
+             "second half of each run against the thresholds shown; where the paper gives no "
+             "number the note says how its words were read.</p>")
     sections = [
         ("Claims", markdown_table(claims_md, "claims")),
         ("Metrics (second half of each run, mean ± 95% interval over seeds)",
