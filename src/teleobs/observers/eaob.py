@@ -34,6 +34,9 @@ Discretisations (``discretisation``), all with the torque held over the sample p
     (18a)-(18b) as printed: the continuous filter integrated between samples, with the newest
     sample ``y_k`` held over the interval that ends at it. ``Q``, ``R`` are intensities. A
     continuous filter absorbs samples only over time, so the first sample changes nothing.
+    Explicit RK4 on this Riccati ODE is stable only while ``h λ_max(P_qq R⁻¹)`` stays below
+    about 2.8 (``h`` the RK4 step): a prior far above ``R / h`` blows up, and the run stops as
+    diverged (the other two forms take any prior).
 ``"discrete"``
     The paper's ``Q`` and ``R`` read as per-sample covariances: ``P⁻ = Φ P Φᵀ + Q``,
     ``R_d = R`` (``Φ`` from integrating ``Φ̇ = F Φ``). Gains far higher and noisier.

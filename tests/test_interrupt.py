@@ -1,0 +1,97 @@
+"""Outputs are complete or absent, also under SIGTERM; an interrupted sweep resumes."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from teleobs.batch.sweep import partial_dir
+from teleobs.cli import main
+
+
+def _start(args, tmp_path):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen([sys.executable, "-m", "teleobs.cli", *args], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(predicate, timeout=120.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def _leftovers(tmp_path, name):
+    return [p.name for p in tmp_path.iterdir() if p.name.startswith(f".{name}.")]
+
+
+def test_sigterm_during_a_run_leaves_nothing(tmp_path):
+    out = tmp_path / "run"
+    proc = _start(["run", "paper/both", "--engine", "reference", "--set", "duration=60",
+                   "--out", str(out)], tmp_path)
+    time.sleep(4.0)  # imported and simulating
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert err.strip().splitlines() == ["teleobs: interrupted; nothing was written"]
+    assert not out.exists() and _leftovers(tmp_path, "run") == []
+
+
+def test_sigterm_during_reproduce_leaves_nothing(tmp_path):
+    out = tmp_path / "rep"
+    proc = _start(["reproduce", "--out", str(out), "--seeds", "2", "--duration", "2",
+                   "--engine", "reference"], tmp_path)
+    time.sleep(5.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err
+    assert not out.exists() and _leftovers(tmp_path, "rep") == []
+
+
+SWEEP = ["sweep", "paper/both", "--seeds", "12", "--set", "duration=0.5", "--jobs", "2",
+         "--engine", "reference"]
+
+
+def test_interrupted_sweep_resumes_to_the_same_tables(tmp_path, capsys):
+    out = tmp_path / "s"
+    staging = partial_dir(out)
+    proc = _start([*SWEEP, "--out", str(out)], tmp_path)
+    assert _wait_for(lambda: len(list((staging / "runs").glob("*.json"))) >= 2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert "--resume" in err and "Traceback" not in err
+    assert not out.exists()
+    kept = len(list((staging / "runs").glob("*.json")))
+    assert 2 <= kept < 12
+
+    # without --resume the kept runs are not silently thrown away
+    assert main([*SWEEP, "--out", str(out)]) == 2
+    assert "--resume" in capsys.readouterr().err
+    # a different sweep cannot resume these runs
+    assert main([*SWEEP[:3], "13", *SWEEP[4:], "--out", str(out), "--resume"]) == 2
+    assert "different sweep" in capsys.readouterr().err
+
+    assert main([*SWEEP, "--out", str(out), "--resume"]) == 0
+    assert f"{kept} kept from the interrupted sweep" in capsys.readouterr().out
+    assert not staging.exists()
+    fresh = tmp_path / "fresh"
+    assert main([*SWEEP, "--out", str(fresh)]) == 0
+    assert (out / "runs.csv").read_text() == (fresh / "runs.csv").read_text()
+    assert (out / "summary.csv").read_text() == (fresh / "summary.csv").read_text()
+
+
+def test_force_discards_an_interrupted_sweep(tmp_path, capsys):
+    out = tmp_path / "s"
+    staging = partial_dir(out)
+    (staging / "runs").mkdir(parents=True)
+    (staging / "definition.json").write_text("{}")
+    args = ["sweep", "paper/nominal", "--seeds", "2", "--set", "duration=0.05", "--jobs", "1",
+            "--out", str(out)]
+    assert main(args) == 2
+    assert main([*args, "--force"]) == 0
+    assert (out / "runs.csv").exists() and not staging.exists()

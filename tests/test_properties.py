@@ -1,0 +1,217 @@
+"""Property-based tests (hypothesis): scenario validation over valid and invalid values, and
+the observer step over random states, covariances and samples."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from teleobs.model import Planar2R
+from teleobs.observers import (
+    DISCRETISATIONS,
+    EaobSettings,
+    ExtendedActiveObserver,
+    Measurement,
+    NicosiaObserver,
+    NicosiaSettings,
+)
+from teleobs.scenarios import ScenarioError, dump_scenario, load_scenario, scenario_from_dict
+from teleobs.scenarios.config import Scenario, dimensions
+from teleobs.simulation.runner import covariance_ok
+
+SETTINGS = settings(max_examples=60, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+def _fields(cls=Scenario, prefix=""):
+    out = {}
+    inst = cls()
+    for f in dataclasses.fields(cls):
+        default = getattr(inst, f.name)
+        if dataclasses.is_dataclass(default):
+            out.update(_fields(type(default), f"{prefix}{f.name}."))
+        else:
+            out[prefix + f.name] = f.metadata
+    return out
+
+
+FIELDS = _fields()
+SIZES = dimensions(Scenario().robot)
+NUMERIC = [k for k, m in FIELDS.items() if m["check"] not in ("text", "choice")]
+
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+
+
+def valid_value(meta):
+    """A strategy of values the field accepts."""
+    check, length = meta["check"], meta["length"]
+    if check == "choice":
+        return st.sampled_from(meta["choices"])
+    if check == "text":
+        return st.text(max_size=20)
+    if check in ("int>0", "int>=0"):
+        return st.integers(1 if check == "int>0" else 0, 1000)
+    scalar = {"positive": st.floats(1e-6, 1e6), "nonneg": st.floats(0.0, 1e6),
+              "probability": st.floats(0.0, 0.999), "gate": st.floats(1e-6, 1.0),
+              "psd": st.floats(0.0, 1e3), "pd": st.floats(1e-9, 1e3),
+              "any": st.floats(-1e3, 1e3)}[check]
+    if length is None:
+        return scalar
+    return st.lists(scalar, min_size=SIZES[length], max_size=SIZES[length])
+
+
+def invalid_value(meta):
+    """A strategy of values the field must reject."""
+    check, length = meta["check"], meta["length"]
+    bad_scalar = {"positive": st.floats(max_value=0.0), "nonneg": st.floats(max_value=-1e-12),
+                  "probability": st.one_of(st.floats(min_value=1.0), st.floats(max_value=-1e-9)),
+                  "gate": st.one_of(st.floats(max_value=0.0), st.floats(min_value=1.0 + 1e-9)),
+                  "psd": st.floats(max_value=-1e-12), "pd": st.floats(max_value=0.0),
+                  "any": st.nothing()}.get(check, st.nothing())
+    always = st.one_of(st.just(math.nan), st.just(math.inf), st.text(min_size=1, max_size=5),
+                       st.booleans())
+    if check == "choice":
+        return st.one_of(st.text(max_size=8).filter(lambda s: s not in meta["choices"]),
+                         st.integers())
+    if check == "text":
+        return st.one_of(st.integers(), st.floats(), st.booleans())
+    if check in ("int>0", "int>=0"):
+        return st.one_of(st.integers(max_value=0 if check == "int>0" else -1),
+                         st.floats(), st.text(min_size=1, max_size=5))
+    if length is None:
+        return st.one_of(bad_scalar, always)
+    n = SIZES[length]
+    wrong_len = st.lists(st.floats(0.1, 1.0), max_size=12).filter(lambda v: len(v) != n)
+    one_bad = st.tuples(st.integers(0, n - 1), st.one_of(bad_scalar, always)).map(
+        lambda t: [t[1] if i == t[0] else 1.0 for i in range(n)])
+    return st.one_of(wrong_len, one_bad, always)
+
+
+@st.composite
+def valid_changes(draw):
+    keys = draw(st.lists(st.sampled_from(NUMERIC), min_size=1, max_size=6, unique=True))
+    changes = {k: draw(valid_value(FIELDS[k])) for k in keys}
+    if changes.get("sensor.outlier_probability", 0) > 0:
+        changes["sensor.noise_variance"] = 1e-5
+    changes["duration"], changes["dt"] = 1.0, 1e-3
+    return changes
+
+
+@SETTINGS
+@given(valid_changes())
+def test_valid_values_load_and_round_trip(changes):
+    sc = load_scenario("paper/nominal", changes)
+    import tomllib
+    back = scenario_from_dict(tomllib.loads(dump_scenario(sc)))
+    assert back == sc
+
+
+@st.composite
+def one_invalid(draw):
+    key = draw(st.sampled_from(list(FIELDS)))
+    return key, draw(invalid_value(FIELDS[key]))
+
+
+@SETTINGS
+@given(one_invalid())
+def test_invalid_values_are_rejected_naming_the_key(case):
+    key, value = case
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario("paper/nominal", {key: value})
+    text = str(exc.value)
+    assert text.startswith(key + " = ") and "\n" not in text
+
+
+@SETTINGS
+@given(st.text(min_size=1, max_size=12).filter(lambda k: k not in FIELDS and "." not in k))
+def test_unknown_keys_are_rejected(key):
+    with pytest.raises(ScenarioError, match="unknown key"):
+        load_scenario("paper/nominal", {key: 1.0})
+
+
+# -- the observer step ---------------------------------------------------------------------
+
+
+@st.composite
+def step_inputs(draw):
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    x = np.concatenate((rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2), rng.normal(0, 5, 2),
+                        rng.uniform(0.3, 3, 2)))
+    A = rng.normal(size=(8, 8)) * draw(st.sampled_from([1e-4, 1e-2, 1.0]))
+    P = A @ A.T + 1e-8 * np.eye(8)
+    y = x[:2] + rng.normal(0, draw(st.sampled_from([0.0, 1e-3, 0.5])), 2)
+    if draw(st.booleans()) and draw(st.booleans()):
+        y[draw(st.integers(0, 1))] = np.nan
+    tau = rng.normal(0, 5, 2)
+    return x, P, y, tau
+
+
+R_EAOB = 1e-5  # rad²·s, both joints
+
+
+def _kb_stable(P):
+    """RK4 on the Kalman–Bucy Riccati ODE is stable while h λ_max(P_qq) / R stays below RK4's
+    real-axis limit (2.78); h = 0.5 ms here. Beyond it that form blows up (next test)."""
+    return 5e-4 * np.linalg.eigvalsh(P[:2, :2])[-1] / R_EAOB < 2.5
+
+
+@SETTINGS
+@given(step_inputs(), st.sampled_from(DISCRETISATIONS), st.sampled_from([+1.0, -1.0]),
+       st.sampled_from([0.99, 1.0]))
+def test_eaob_step_properties(inputs, disc, sign, gate):
+    from teleobs.observers import EaobState
+    from teleobs.simulation.build import gate_threshold
+
+    x, P, y, tau = inputs
+    if disc == "kalman-bucy" and not _kb_stable(P):
+        P = P * (1e-3 / np.linalg.eigvalsh(P[:2, :2])[-1])
+    s = EaobSettings(Q=np.diag([1e-10] * 4 + [5.0, 5.0, 0.1, 0.1]),
+                     R=np.diag([R_EAOB, R_EAOB]), P0=P, theta0=x[6:], f0=x[4:6], dt=1e-3,
+                     discretisation=disc, substeps=2, gate=gate_threshold(gate, 2))
+    obs = ExtendedActiveObserver(Planar2R(), s, sign)
+    state = EaobState(0.0, x.copy(), P.copy())
+    meas = Measurement(1e-3, y.copy(), tau.copy())
+    new, est = obs.step(state, meas)
+    again, est2 = obs.step(state, meas)
+    # inputs not mutated; deterministic; shapes fixed; finite; P symmetric and healthy
+    np.testing.assert_array_equal(state.x, x)
+    np.testing.assert_array_equal(state.P, P)
+    np.testing.assert_array_equal(meas.q, y)
+    np.testing.assert_array_equal(new.x, again.x)
+    assert new.x.shape == (8,) and new.P.shape == (8, 8)
+    assert est.f.shape == (2,) and est.q.shape == (2,) and est.theta.shape == (2,)
+    assert np.all(np.isfinite(new.x)) and np.all(np.isfinite(new.P))
+    np.testing.assert_array_equal(new.P, new.P.T)
+    assert covariance_ok(new.P)
+    assert est.sample == (1 if np.isnan(y).any() else est.sample)
+
+
+def test_kalman_bucy_beyond_the_rk4_limit_is_reported_as_divergence():
+    """The limit `_kb_stable` names, seen from a run: a prior ``P0`` of 1 rad² on the joint
+    positions against ``R = 1e-7`` (h λ / R = 5000) stops the run cleanly as diverged."""
+    from teleobs import load_scenario, simulate
+
+    big = [1.0, 1.0, 1e-4, 1e-4, 1.0, 1.0, 1e-2, 1e-2]
+    for engine in ("fast", "reference"):
+        tr = simulate(load_scenario("paper/nominal", {"eaob.discretisation": "kalman-bucy",
+                                                      "eaob.master.P0": big, "duration": 0.1}),
+                      engine=engine)
+        assert tr.status == "diverged" and tr.t_diverged <= 0.01
+    ok = simulate(load_scenario("paper/nominal", {"eaob.master.P0": big, "duration": 0.1}))
+    assert ok.status != "diverged"  # the cd-ekf form takes any prior
+
+
+@SETTINGS
+@given(step_inputs(), st.sampled_from([+1.0, -1.0]))
+def test_nicosia_step_properties(inputs, sign):
+    x, _, y, tau = inputs
+    obs = NicosiaObserver(Planar2R(), NicosiaSettings(K1=np.eye(2) * 20, K2=np.eye(2) * 200,
+                                                      theta=x[6:], dt=1e-3), sign)
+    state = obs.init(x[:2], x[2:4])
+    new, est = obs.step(state, Measurement(1e-3, y.copy(), tau))
+    np.testing.assert_array_equal(state.q, x[:2])
+    assert np.all(np.isfinite(new.q)) and np.all(np.isfinite(new.v))
+    assert np.all(np.isfinite(est.f))  # damped J⁻ᵀ: finite even at det J = 0
