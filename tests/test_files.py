@@ -38,3 +38,15 @@ def test_success_replaces_only_with_force(tmp_path):
 
 def test_csv_writes_none_as_empty():
     assert to_csv([{"a": 1, "b": None}, {"a": 2.5, "b": "x"}]) == "a,b\n1,\n2.5,x\n"
+
+
+def test_result_has_a_normal_directory_mode(tmp_path):
+    import os
+    import stat
+
+    out = tmp_path / "out"
+    with atomic_dir(out):
+        pass
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~umask
