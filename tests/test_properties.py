@@ -19,7 +19,7 @@ from teleobs.observers import (
     NicosiaSettings,
 )
 from teleobs.scenarios import ScenarioError, dump_scenario, load_scenario, scenario_from_dict
-from teleobs.scenarios.config import Scenario, dimensions
+from teleobs.scenarios.config import Scenario, dimensions  # noqa: F401
 from teleobs.simulation.runner import covariance_ok
 
 SETTINGS = settings(max_examples=60, deadline=None,
@@ -39,8 +39,8 @@ def _fields(cls=Scenario, prefix=""):
 
 
 FIELDS = _fields()
-SIZES = dimensions(Scenario().robot)
-NUMERIC = [k for k, m in FIELDS.items() if m["check"] not in ("text", "choice")]
+SIZES = dimensions(2, 2, 2, 2)  # the paper's arm
+NUMERIC = [k for k, m in FIELDS.items() if m["check"] not in ("text", "choice", "axes")]
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
@@ -57,10 +57,12 @@ def valid_value(meta):
     scalar = {"positive": st.floats(1e-6, 1e6), "nonneg": st.floats(0.0, 1e6),
               "probability": st.floats(0.0, 0.999), "gate": st.floats(1e-6, 1.0),
               "psd": st.floats(0.0, 1e3), "pd": st.floats(1e-9, 1e3),
-              "any": st.floats(-1e3, 1e3)}[check]
+              "theta": st.floats(1e-3, 1e3), "any": st.floats(-1e3, 1e3)}[check]
     if length is None:
         return scalar
-    return st.lists(scalar, min_size=SIZES[length], max_size=SIZES[length])
+    size = SIZES[length.rstrip("?")]
+    full = st.lists(scalar, min_size=size, max_size=size)
+    return st.one_of(full, st.just([])) if length.endswith("?") else full
 
 
 def invalid_value(meta):
@@ -70,6 +72,7 @@ def invalid_value(meta):
                   "probability": st.one_of(st.floats(min_value=1.0), st.floats(max_value=-1e-9)),
                   "gate": st.one_of(st.floats(max_value=0.0), st.floats(min_value=1.0 + 1e-9)),
                   "psd": st.floats(max_value=-1e-12), "pd": st.floats(max_value=0.0),
+                  "theta": st.floats(max_value=-1e-12),
                   "any": st.nothing()}.get(check, st.nothing())
     always = st.one_of(st.just(math.nan), st.just(math.inf), st.text(min_size=1, max_size=5),
                        st.booleans())
@@ -81,10 +84,14 @@ def invalid_value(meta):
     if check in ("int>0", "int>=0"):
         return st.one_of(st.integers(max_value=0 if check == "int>0" else -1),
                          st.floats(), st.text(min_size=1, max_size=5))
+    if check == "axes":
+        return st.one_of(st.just([3]), st.just([0, 0]), st.just([]), st.text(max_size=3))
     if length is None:
         return st.one_of(bad_scalar, always)
-    n = SIZES[length]
-    wrong_len = st.lists(st.floats(0.1, 1.0), max_size=12).filter(lambda v: len(v) != n)
+    n = SIZES[length.rstrip("?")]
+    optional = length.endswith("?")
+    wrong_len = st.lists(st.floats(0.1, 1.0), max_size=12).filter(
+        lambda v: len(v) != n and not (optional and len(v) == 0))
     one_bad = st.tuples(st.integers(0, n - 1), st.one_of(bad_scalar, always)).map(
         lambda t: [t[1] if i == t[0] else 1.0 for i in range(n)])
     return st.one_of(wrong_len, one_bad, always)
@@ -94,6 +101,8 @@ def invalid_value(meta):
 def valid_changes(draw):
     keys = draw(st.lists(st.sampled_from(NUMERIC), min_size=1, max_size=6, unique=True))
     changes = {k: draw(valid_value(FIELDS[k])) for k in keys}
+    if "model.theta_scale" in changes:  # the paper's arm needs θ̂ > 0
+        changes["model.theta_scale"] = draw(st.floats(1e-3, 10.0))
     if changes.get("sensor.outlier_probability", 0) > 0:
         changes["sensor.noise_variance"] = 1e-5
     changes["duration"], changes["dt"] = 1.0, 1e-3

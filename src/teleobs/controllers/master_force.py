@@ -45,10 +45,13 @@ class MasterState:
 class MasterForceController:
     """(11), (13): the master makes the estimated environment force follow the operator's."""
 
-    def __init__(self, model: ManipulatorModel, gains: MasterGains, dt: float):
+    def __init__(self, model: ManipulatorModel, gains: MasterGains, dt: float,
+                 q_ref: Vector | None = None):
         self.model = model
         self.gains = gains
         self.dt = dt
+        # (13a) about q_ref: a_m = −K_md v̂ + K_mp (q_ref + q_f − q̂); the paper's q_ref = 0
+        self.q_ref = np.zeros(model.nq) if q_ref is None else np.asarray(q_ref, dtype=float)
 
     def init(self) -> MasterState:
         """Zero integral."""
@@ -62,7 +65,7 @@ class MasterForceController:
         err = jt @ (est.f - f_e_hat)
         integral = state.integral + self.dt * err
         q_f = g.K_mc @ err + g.K_mic @ integral
-        a_m = -g.K_md @ est.v + g.K_mp @ (q_f - est.q)
+        a_m = -g.K_md @ est.v + g.K_mp @ ((self.q_ref + q_f) - est.q)
         tau = self.model.inverse_dynamics(est.q, est.v, a_m, est.theta) - jt @ est.f
         return MasterState(integral), tau
 

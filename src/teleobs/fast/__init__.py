@@ -16,7 +16,7 @@ import numpy as np
 
 from ..observers import DISCRETISATIONS
 from ..scenarios import Scenario
-from ..simulation.build import as_matrix, build_sensor, gate_threshold
+from ..simulation.build import as_matrix, build_sensor, gate_threshold, true_theta
 from ..simulation.runner import EIG_EVERY, SIDES, generators
 from ..simulation.trajectory import SIGNALS
 from .loop import DIV_FORCE, DIV_INNOVATION, DIV_SPEED, DIV_THETA, run
@@ -27,6 +27,7 @@ REASONS = [f"non-finite {name}" for name in list(SIGNALS)[1:]]
 def arrays_of(sc: Scenario) -> tuple:
     """The positional arguments of `loop.run` for scenario ``sc``."""
     theta = np.array(sc.robot.theta, dtype=float)
+    true = np.stack([true_theta(sc, "master"), true_theta(sc, "slave")])
     n_steps = int(math.floor(sc.duration / sc.dt + 1e-9)) + 1
     rng, fault_rng = generators(sc.seed)
     se = sc.sensor
@@ -43,7 +44,7 @@ def arrays_of(sc: Scenario) -> tuple:
     return (
         n_steps, sc.dt,
         np.array([*sc.robot.link_lengths, *sc.robot.gravity], dtype=float),
-        theta, np.array(sc.robot.q0, dtype=float), np.array(sc.robot.v0, dtype=float),
+        true, np.array(sc.robot.q0, dtype=float), np.array(sc.robot.v0, dtype=float),
         np.array([*sc.operator.amplitude, sc.operator.bandwidth, sc.environment.stiffness,
                   *sc.environment.rest], dtype=float),
         sc.plant.substeps, noise, faults,
@@ -64,6 +65,7 @@ def arrays_of(sc: Scenario) -> tuple:
         *(as_matrix(g) for g in (gm.K_mc, gm.K_mic, gm.K_md, gm.K_mp, gs.K_sd, gs.K_sp)),
         np.array([lim.max_speed, lim.max_force, lim.max_innovation,
                   float(lim.max_failed_samples)]),
+        np.array(gm.q_ref, dtype=float) if gm.q_ref else np.zeros(2),
     )
 
 

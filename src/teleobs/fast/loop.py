@@ -5,7 +5,7 @@ paper's 2-DOF arm. Same order of operations as the readable reference, which sta
 Parameter vectors (float64 arrays; numba has no dataclasses):
 
 - ``geo = [l1, l2, gx, gy]``;
-- ``theta`` true θ; ``q0``, ``v0``;
+- ``theta`` (2, 2) the true θ of the master and of the slave; ``q0``, ``v0``;
 - ``agents = [A1, A2, ω, k, rest1, rest2]`` (operator step, environment spring);
 - observers: ``kind`` 0 EAOB, 1 Nicosia; EAOB ``disc`` 0 kalman-bucy, 1 cd-ekf, 2 discrete;
 - gains as 2×2 matrices, covariances as 8×8 / 2×2 matrices.
@@ -409,7 +409,7 @@ def plant_step(x, tau, t, dt, sign, kind, agents, theta, geo, substeps):
 def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, sensor,
         obs_kind, disc, obs_substeps, theta0, eaob_Q, eaob_R, eaob_P0, eaob_f0, gate,
         nic_K1, nic_K2, nic_thr, nic_damp,
-        K_mc, K_mic, K_md, K_mp, K_sd, K_sp, limits):
+        K_mc, K_mic, K_md, K_mp, K_sd, K_sp, limits, q_ref):
     """The loop of `simulation.system.step`, ``n_steps`` times; returns
     ``(rec, k, code, side, val, cov)``.
 
@@ -422,8 +422,8 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, 
     ``noise`` (n_steps, 2, 2) standard normals and ``faults`` (n_steps, 2, 3) uniforms
     (master, slave), drawn as the reference draws them; ``sensor = [σ, dropout,
     outlier_probability, outlier_scale, resolution]``; ``limits = [max_speed, max_force,
-    max_innovation, max_failed_samples]``. ``eaob_*``/``nic_*`` arrays carry the master in
-    ``[0]`` and the slave in ``[1]``.
+    max_innovation, max_failed_samples]``; ``q_ref`` the master's (13a) reference offset.
+    ``eaob_*``/``nic_*`` arrays carry the master in ``[0]`` and the slave in ``[1]``.
     """
     noise_std, dropout, p_out, out_scale, resolution = (sensor[0], sensor[1], sensor[2],
                                                         sensor[3], sensor[4])
@@ -523,7 +523,7 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, 
         i1, i2 = _mv(K_mic, integral[0], integral[1])
         qf1, qf2 = c1 + i1, c2 + i2
         b1, b2 = _mv(K_md, ev[0, 0], ev[0, 1])
-        p1, p2 = _mv(K_mp, qf1 - eq[0, 0], qf2 - eq[0, 1])
+        p1, p2 = _mv(K_mp, (q_ref[0] + qf1) - eq[0, 0], (q_ref[1] + qf2) - eq[0, 1])
         am1, am2 = -b1 + p1, -b2 + p2
         t1, t2 = inverse_dynamics(eq[0, 0], eq[0, 1], ev[0, 0], ev[0, 1], am1, am2,
                                   eth[0, 0], eth[0, 1], geo[0], geo[1], geo[2], geo[3])
@@ -584,6 +584,6 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, 
                     cov[s, 1] = max(cov[s, 1], eig[-1] / eig[0] if eig[0] > 0.0 else np.inf)
         # 5 actuate
         tau_prev[0, 0], tau_prev[0, 1], tau_prev[1, 0], tau_prev[1, 1] = tm1, tm2, ts1, ts2
-        plant_step(xm, tau_prev[0], t, dt, 1.0, 0, agents, theta, geo, plant_substeps)
-        plant_step(xs, tau_prev[1], t, dt, -1.0, 1, agents, theta, geo, plant_substeps)
+        plant_step(xm, tau_prev[0], t, dt, 1.0, 0, agents, theta[0], geo, plant_substeps)
+        plant_step(xs, tau_prev[1], t, dt, -1.0, 1, agents, theta[1], geo, plant_substeps)
     return rec, n_steps, -1, 0, 0.0, cov

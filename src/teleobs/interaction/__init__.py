@@ -9,7 +9,7 @@ record, never a controller.
 from typing import Protocol
 
 from .._types import Vector
-from .environment import Spring
+from .environment import Spring, Wall
 from .operator import FilteredStep
 
 
@@ -21,4 +21,4 @@ class Agent(Protocol):
         ...
 
 
-__all__ = ["Agent", "FilteredStep", "Spring"]
+__all__ = ["Agent", "FilteredStep", "Spring", "Wall"]

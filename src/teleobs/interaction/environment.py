@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from .._types import Vector
 
 
@@ -23,4 +25,22 @@ class Spring:
         return self.stiffness * (z - self.rest)
 
 
-__all__ = ["Spring"]
+@dataclass(frozen=True, slots=True)
+class Wall:
+    """A wall through ``point`` with unit ``normal`` pointing into it (m, (m,)), stiffness
+    ``stiffness`` (N/m): ``f_e = k max(0, (z − point)·n) n``, zero in free space."""
+
+    stiffness: float
+    point: Vector
+    normal: Vector
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "normal", self.normal / np.linalg.norm(self.normal))
+
+    def force(self, t: float, z: Vector, zdot: Vector) -> Vector:
+        """The force the slave exerts on the wall, N (along the normal, pushing only)."""
+        depth = float((z - self.point) @ self.normal)
+        return self.stiffness * max(depth, 0.0) * self.normal
+
+
+__all__ = ["Spring", "Wall"]

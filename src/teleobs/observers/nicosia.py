@@ -66,14 +66,18 @@ class NicosiaState:
 
 
 def damped_inverse_transpose(jac: Matrix, b: Vector, threshold: float, damping: float) -> Vector:
-    """Solve ``Jᵀ f = b`` for ``f``, damped near singularities (module docstring)."""
+    """Solve ``Jᵀ f = b`` for ``f`` (``J`` (m, n); for m < n in the least-squares sense),
+    damped near singularities (module docstring)."""
     sigma_min = np.linalg.svd(jac, compute_uv=False)[-1]
     lam2 = 0.0
     if damping > 0.0 and sigma_min < threshold:
         lam2 = damping**2 * (1.0 - (sigma_min / threshold) ** 2)
     if lam2 == 0.0:
-        if jac.shape[0] == jac.shape[1] and sigma_min > 0.0:
+        if sigma_min > 0.0 and jac.shape[0] == jac.shape[1]:
             return np.linalg.solve(jac.T, b)
+        if sigma_min > 0.0:
+            # m < n: the least-squares f of Jᵀ f = b (the pseudo-inverse of Jᵀ)
+            return np.linalg.solve(jac @ jac.T, jac @ b)
         return np.full(jac.shape[0], np.nan)
     return np.linalg.solve(jac @ jac.T + lam2 * np.eye(jac.shape[0]), jac @ b)
 

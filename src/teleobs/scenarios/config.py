@@ -6,7 +6,7 @@ in the README is generated from them (``teleobs keys``). The defaults are the pa
 nominal case (Section 4.3.1); the presets under ``presets/`` spell every value out.
 
 Length symbols: ``n`` joints, ``m`` task axes, ``p`` inertial parameters, ``nx = 2n + m + p``
-EAOB states. Gain "matrices" are given by their diagonals; covariances either by their diagonal
+EAOB states, ``g`` gravity components (2 planar, 3 URDF); ``?``: the value may also be empty. Gain "matrices" are given by their diagonals; covariances either by their diagonal
 or as a full symmetric matrix (a list of rows).
 """
 
@@ -40,15 +40,36 @@ Vec = tuple[float, ...]
 Cov = tuple[float, ...] | tuple[tuple[float, ...], ...]
 
 
+ROBOT_KINDS = ("planar2r", "urdf")
+ROBOT_NAMES = ("", "panda", "ur5")
+
+
 @dataclass(frozen=True, kw_only=True)
 class RobotConfig:
-    """The true arms (master and slave are identical, as in the paper)."""
+    """The true arms (master and slave are the same robot; the slave may carry a payload)."""
 
-    link_lengths: Vec = param((1.0, 1.0), "m", "link lengths l1, l2", "positive", "n")
-    theta: Vec = param((1.0, 2.0), "kg·m²", "true inertial parameters [m1 l1², m2 l2²] of both "
-                       "arms", "positive", "p")
-    gravity: Vec = param((0.0, 0.0), "m/s²", "gravity acceleration in the arms' plane; (0, 0) "
-                         "is the paper's horizontal plane, (0, -9.81) a vertical one", "any", "m")
+    kind: str = param("planar2r", "-", "planar2r: the paper's 2-link arm; urdf: any serial arm "
+                      "with revolute joints, through Pinocchio (robot.name or robot.urdf)",
+                      "choice", choices=ROBOT_KINDS)
+    name: str = param("", "-", "a shipped robot for kind = urdf: panda (7 joints), ur5 (6)",
+                      "choice", choices=ROBOT_NAMES)
+    urdf: str = param("", "-", "path of a URDF file for kind = urdf (instead of robot.name)",
+                      "text")
+    tool_frame: str = param("", "-", "URDF frame whose origin is the end effector (default: "
+                            "the shipped robot's tool frame)", "text")
+    task_axes: tuple[int, ...] = param((0, 1, 2), "-", "world axes (0 x, 1 y, 2 z) of the "
+                                       "end-effector position and force, kind = urdf",
+                                       "axes")
+    payload_offset: Vec = param((0.0, 0.0, 0.0), "m", "kind = urdf: where the payload's point "
+                                "mass sits in the tool frame", "any", "3")
+    link_lengths: Vec = param((1.0, 1.0), "m", "planar2r: link lengths l1, l2", "positive", "2")
+    theta: Vec = param((1.0, 2.0), "kg·m², kg", "true inertial parameters θ of both arms: "
+                       "planar2r [m1 l1², m2 l2²]; urdf [payload mass]", "theta", "p")
+    slave_theta: Vec = param((), "as θ", "the slave's true θ when it differs from the master's "
+                             "(e.g. a grasped payload); empty: robot.theta", "theta", "p?")
+    gravity: Vec = param((0.0, 0.0), "m/s²", "gravity acceleration in world axes: planar2r in the "
+                         "arms' plane ((0, 0) is the paper's horizontal plane), urdf 3-D "
+                         "((0, 0, -9.81) upright)", "any", "g")
     q0: Vec = param((0.0, 0.0), "rad", "initial joint positions of both arms", "any", "n")
     v0: Vec = param((0.0, 0.0), "rad/s", "initial joint velocities of both arms", "any", "n")
 
@@ -70,10 +91,16 @@ class OperatorConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class EnvironmentConfig:
-    """The spring the slave touches: f_e = k (Z_s − rest)."""
+    """What the slave touches: a spring f_e = k (Z_s − rest), or a wall."""
 
+    kind: str = param("spring", "-", "spring: f_e = k (Z_s − rest) on every axis; wall: "
+                      "f_e = k max(0, (Z_s − rest)·normal) normal, a surface through rest",
+                      "choice", choices=("spring", "wall"))
     stiffness: float = param(5.0, "N/m", "spring stiffness k", "nonneg")
-    rest: Vec = param((1.0, 1.0), "m", "spring anchor (zero-force position)", "any", "m")
+    rest: Vec = param((1.0, 1.0), "m", "spring anchor (zero-force position), or a point of the "
+                      "wall", "any", "m")
+    normal: Vec = param((), "-", "wall: unit normal pointing into the wall (m entries)", "any",
+                        "m?")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -97,7 +124,11 @@ class ModelConfig:
     """What the observers and controllers believe about the arms."""
 
     theta_scale: float = param(1.0, "-", "every model's initial θ̂ as a multiple of the true θ "
-                               "(1.2 is the paper's 20% variation)", "positive")
+                               "(1.2 is the paper's 20% variation; 0 for a payload the model does "
+                               "not know)", "nonneg")
+    backend: str = param("closed-form", "-", "planar2r dynamics: closed-form, or pinocchio (on "
+                         "a URDF of the paper's arm built by teleobs)", "choice",
+                         choices=("closed-form", "pinocchio"))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -108,6 +139,9 @@ class MasterGainsConfig:
     K_mic: Vec = param((1.4, 1.4), "rad/(N·m·s)", "integral force gain", "nonneg", "n")
     K_md: Vec = param((200.0, 200.0), "1/s", "velocity gain", "nonneg", "n")
     K_mp: Vec = param((5000.0, 5000.0), "1/s²", "position gain", "nonneg", "n")
+    q_ref: Vec = param((), "rad", "joint configuration (13a) holds the master about: "
+                       "a_m = −K_md v̂ + K_mp (q_ref + q_f − q̂); empty: zero, as in the paper",
+                       "any", "n?")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -231,10 +265,11 @@ class Scenario:
     limits: LimitsConfig = section(LimitsConfig)
 
 
-def dimensions(robot: RobotConfig) -> dict[str, int]:
-    """Values of the length symbols for this robot (the paper's planar 2-link arm)."""
-    n = m = p = 2
-    return {"n": n, "m": m, "p": p, "nx": 2 * n + m + p}
+def dimensions(n: int, m: int, p: int, g: int) -> dict[str, int]:
+    """Values of the length symbols: ``n`` joints, ``m`` task axes, ``p`` parameters, ``g``
+    gravity components, ``nx`` EAOB states; a symbol with ``?`` may also be empty."""
+    return {"n": n, "m": m, "p": p, "nx": 2 * n + m + p, "g": g, "2": 2, "3": 3}
 
 
-__all__ = [name for name in dir() if name.endswith("Config")] + ["Scenario", "dimensions"]
+__all__ = [name for name in dir() if name.endswith("Config")] + [
+    "ROBOT_KINDS", "ROBOT_NAMES", "Scenario", "dimensions"]

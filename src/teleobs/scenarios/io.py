@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import Scenario, dimensions
+from .config import RobotConfig, Scenario, dimensions
 
 MAX_SAMPLES = 1e8  # a run's arrays must fit in memory (~21 signals × 2 × 8 bytes a sample)
 
@@ -75,17 +75,64 @@ def scenario_from_dict(data: dict[str, Any], overrides: dict[str, Any] | None = 
         _set_dotted(data, key, value)
     _reject_unknown(data, Scenario, "")
     robot_data = data.get("robot", {})
-    robot = _build(type(Scenario().robot), robot_data if isinstance(robot_data, dict) else {},
-                   "robot.", {"n": 2, "m": 2, "p": 2, "nx": 8})
-    sc = _build(Scenario, data, "", dimensions(robot))
-    if sc.sensor.outlier_probability > 0 and sc.sensor.noise_variance == 0:
-        raise ScenarioError(f"sensor.outlier_probability = {sc.sensor.outlier_probability:g}: "
-                            "outliers are measured in noise standard deviations; set "
-                            "sensor.noise_variance > 0")
+    sc = _build(Scenario, data, "", _robot_dimensions(robot_data if isinstance(robot_data, dict)
+                                                      else {}))
+    _cross_check(sc)
     if sc.duration / sc.dt > MAX_SAMPLES:
         raise ScenarioError(f"duration = {sc.duration:g}: {sc.duration / sc.dt:.3g} samples at "
                             f"dt = {sc.dt:g} s, more than the {MAX_SAMPLES:.0e} a run may hold")
     return sc
+
+
+def _robot_dimensions(robot: dict[str, Any]) -> dict[str, int]:
+    """The length symbols for the robot a scenario names (a URDF robot is loaded here, once, so
+    that every vector is checked against its real size)."""
+    fields = {f.name: f for f in dataclasses.fields(RobotConfig)}
+    defaults = RobotConfig()
+
+    def get(name: str) -> Any:
+        if name not in robot:
+            return getattr(defaults, name)
+        return check_value(f"robot.{name}", robot[name], fields[name].metadata, {}, None)
+
+    if get("kind") == "planar2r":
+        return {**dimensions(2, 2, 2, 2), "theta>0": 1}
+    name, urdf, frame, axes = get("name"), get("urdf"), get("tool_frame"), get("task_axes")
+    if bool(name) == bool(urdf):
+        raise ScenarioError(f"robot.kind = 'urdf': give exactly one of robot.name (panda, ur5) "
+                            f"and robot.urdf (a file), got name = {name!r}, urdf = {urdf!r}")
+    from ..model.robots import urdf_arm  # Pinocchio is imported only for URDF robots
+
+    try:
+        model, _ = urdf_arm(name, urdf, frame)
+    except (OSError, ValueError, RuntimeError) as exc:
+        key, value = ("robot.tool_frame", frame) if "frame" in str(exc) else ("robot.urdf", urdf)
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ScenarioError(f"{key} = {_show(value)}: {first}") from None
+    return dimensions(model.nv, len(axes), 1, 3)
+
+
+def _cross_check(sc: Scenario) -> None:
+    """Rules between keys (each message names the first key involved)."""
+    if sc.robot.kind == "planar2r":
+        for key, values in (("robot.theta", sc.robot.theta),
+                            ("robot.slave_theta", sc.robot.slave_theta)):
+            if any(v <= 0 for v in values):
+                raise ScenarioError(f"{key} = {_show(list(values))}: planar2r inertial "
+                                    "parameters must be > 0")
+        if sc.model.theta_scale <= 0:
+            raise ScenarioError(f"model.theta_scale = {sc.model.theta_scale:g}: must be > 0 for "
+                                "planar2r (θ̂ = 0 makes the mass matrix singular)")
+    elif sc.model.backend != "closed-form":
+        raise ScenarioError(f"model.backend = {sc.model.backend!r}: only for robot.kind = "
+                            "'planar2r' (URDF robots always use Pinocchio)")
+    if sc.environment.kind == "wall" and not np.linalg.norm(sc.environment.normal) > 0:
+        raise ScenarioError(f"environment.normal = {_show(list(sc.environment.normal))}: a "
+                            "wall needs a non-zero normal")
+    if sc.sensor.outlier_probability > 0 and sc.sensor.noise_variance == 0:
+        raise ScenarioError(f"sensor.outlier_probability = {sc.sensor.outlier_probability:g}: "
+                            "outliers are measured in noise standard deviations; set "
+                            "sensor.noise_variance > 0")
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -190,6 +237,7 @@ def _build(cls: type, data: dict[str, Any], prefix: str, dims: dict[str, int]) -
         elif f.name in data:
             kwargs[f.name] = check_value(key, data[f.name], f.metadata, dims, default)
         else:
+            _default_fits(key, default, f.metadata, dims)
             kwargs[f.name] = default
     return cls(**kwargs)
 
@@ -216,16 +264,39 @@ def check_value(key: str, value: Any, meta: Any, dims: dict[str, int], default: 
         if value > 10**9:
             raise fail("too large")
         return value
+    if check == "axes":
+        if (not isinstance(value, list | tuple) or not value or len(set(value)) != len(value)
+                or any(isinstance(a, bool) or a not in (0, 1, 2) for a in value)):
+            raise fail("expected distinct world axes among 0, 1, 2 (x, y, z)")
+        return tuple(int(a) for a in value)
     if length is None:
         return _number(value, check, fail)
+    optional = length.endswith("?")
+    length = length.rstrip("?")
     size = dims[length]
     if check in ("psd", "pd"):
         return _covariance(value, size, length, check, fail)
     if not isinstance(value, list | tuple):
         raise fail(f"expected a list of {size} numbers ({length} = {size})")
-    if len(value) != size:
-        raise fail(f"expected {size} numbers ({length} = {size}), got {len(value)}")
+    if len(value) != size and not (optional and len(value) == 0):
+        raise fail(f"expected {size} numbers ({length} = {size}), got {len(value)}"
+                   + (" (or an empty list)" if optional else ""))
+    if check == "theta":  # the paper's inertial parameters are > 0, a payload mass >= 0
+        check = "positive" if dims.get("theta>0") else "nonneg"
     return tuple(_number(v, check, fail) for v in value)
+
+
+def _default_fits(key: str, default: Any, meta: Any, dims: dict[str, int]) -> None:
+    """A key left out keeps its default only if the default fits this robot's sizes."""
+    length = meta["length"]
+    if length is None or meta["check"] == "axes":
+        return
+    size = dims[length.rstrip("?")]
+    if length.endswith("?") and len(default) == 0:
+        return
+    if len(default) != size:
+        raise ScenarioError(f"{key} = (not set): this robot needs {size} entries "
+                            f"({length.rstrip('?')} = {size}); the default has {len(default)}")
 
 
 def _number(value: Any, check: str, fail: Any) -> float:

@@ -9,8 +9,8 @@ from scipy.special import chdtri
 
 from ..channel import CHANNELS
 from ..controllers import MasterForceController, MasterGains, SlaveGains, SlavePositionController
-from ..interaction import FilteredStep, Spring
-from ..model import Planar2R
+from ..interaction import FilteredStep, Spring, Wall
+from ..model import ManipulatorModel, Planar2R
 from ..observers import (
     EaobSettings,
     ExtendedActiveObserver,
@@ -31,10 +31,41 @@ def as_matrix(value: tuple) -> np.ndarray:
     return np.diag(arr) if arr.ndim == 1 else arr
 
 
-def build_model(sc: Scenario) -> Planar2R:
-    """The arm's description (shared by plants, observers and controllers)."""
-    return Planar2R(link_lengths=tuple(sc.robot.link_lengths),  # type: ignore[arg-type]
-                    gravity_vector=tuple(sc.robot.gravity))  # type: ignore[arg-type]
+def build_model(sc: Scenario) -> ManipulatorModel:
+    """The arm's description (shared by plants, observers and controllers): the closed-form
+    `Planar2R`, or a `PinocchioArm` (a URDF robot, or the paper's arm with
+    ``model.backend = "pinocchio"``)."""
+    r = sc.robot
+    if r.kind == "planar2r" and sc.model.backend == "closed-form":
+        return Planar2R(link_lengths=tuple(r.link_lengths),  # type: ignore[arg-type]
+                        gravity_vector=tuple(r.gravity))  # type: ignore[arg-type]
+    from ..model.pinocchio_arm import PinocchioArm, payload_parameters, planar_point_masses
+    from ..model.robots import planar_arm_model, urdf_arm
+
+    if r.kind == "planar2r":
+        lengths = tuple(r.link_lengths)
+        B, pi0 = planar_point_masses(lengths)  # type: ignore[arg-type]
+        return PinocchioArm(planar_arm_model(lengths), "tool", (0, 1),  # type: ignore[arg-type]
+                            B, pi0, (*r.gravity, 0.0))
+    model, frame = urdf_arm(r.name, r.urdf, r.tool_frame)
+    B, pi0 = payload_parameters(model, frame, r.payload_offset)
+    return PinocchioArm(model, frame, r.task_axes, B, pi0, r.gravity)
+
+
+def true_theta(sc: Scenario, side: str) -> np.ndarray:
+    """The true θ of one arm (``robot.slave_theta`` for the slave, when given)."""
+    r = sc.robot
+    if side == "slave" and r.slave_theta:
+        return np.array(r.slave_theta, dtype=float)
+    return np.array(r.theta, dtype=float)
+
+
+def build_environment(sc: Scenario) -> Spring | Wall:
+    """The slave's environment."""
+    e = sc.environment
+    if e.kind == "wall":
+        return Wall(e.stiffness, np.array(e.rest, dtype=float), np.array(e.normal, dtype=float))
+    return Spring(e.stiffness, np.array(e.rest, dtype=float))
 
 
 def gate_threshold(probability: float, n: int) -> float:
@@ -50,7 +81,7 @@ def build_sensor(sc: Scenario) -> PositionSensor:
                           s.resolution)
 
 
-def build_observer(sc: Scenario, model: Planar2R, side: str) -> ForceObserver:
+def build_observer(sc: Scenario, model: ManipulatorModel, side: str) -> ForceObserver:
     """The observer of one side (``"master"`` or ``"slave"``) as the scenario says."""
     sign = MASTER if side == "master" else SLAVE
     theta0 = sc.model.theta_scale * np.array(sc.robot.theta)
@@ -73,15 +104,15 @@ def build_observer(sc: Scenario, model: Planar2R, side: str) -> ForceObserver:
 def build(sc: Scenario) -> TeleopSystem:
     """Every component of the teleoperator described by ``sc``."""
     model = build_model(sc)
-    theta = np.array(sc.robot.theta)
     operator = FilteredStep(np.array(sc.operator.amplitude), sc.operator.bandwidth)
-    environment = Spring(sc.environment.stiffness, np.array(sc.environment.rest))
     sensor = build_sensor(sc)
     gm, gs = sc.controller.master, sc.controller.slave
+    q_ref = np.array(gm.q_ref, dtype=float) if gm.q_ref else np.zeros(model.nq)
     return TeleopSystem(
         model=model,
-        plant_m=RobotPlant(model, theta, operator, MASTER, sc.plant.substeps),
-        plant_s=RobotPlant(model, theta, environment, SLAVE, sc.plant.substeps),
+        plant_m=RobotPlant(model, true_theta(sc, "master"), operator, MASTER, sc.plant.substeps),
+        plant_s=RobotPlant(model, true_theta(sc, "slave"), build_environment(sc), SLAVE,
+                           sc.plant.substeps),
         sensor_m=sensor,
         sensor_s=sensor,
         observer_m=build_observer(sc, model, "master"),
@@ -90,7 +121,7 @@ def build(sc: Scenario) -> TeleopSystem:
         channel_sm=CHANNELS["ideal"](),
         controller_m=MasterForceController(
             model, MasterGains(*(as_matrix(g) for g in (gm.K_mc, gm.K_mic, gm.K_md, gm.K_mp))),
-            sc.dt),
+            sc.dt, q_ref),
         controller_s=SlavePositionController(model, SlaveGains(as_matrix(gs.K_sd),
                                                                as_matrix(gs.K_sp))),
         dt=sc.dt,
@@ -99,4 +130,5 @@ def build(sc: Scenario) -> TeleopSystem:
     )
 
 
-__all__ = ["as_matrix", "build", "build_model", "build_observer", "build_sensor", "gate_threshold"]
+__all__ = ["as_matrix", "build", "build_environment", "build_model", "build_observer",
+           "build_sensor", "gate_threshold", "true_theta"]

@@ -15,9 +15,11 @@ from .system import StepRecord, TeleopSystem, init, step
 from .trajectory import SIGNALS, Trajectory
 
 
-def check_health(rec: StepRecord, limits: LimitsConfig) -> str | None:
+def check_health(rec: StepRecord, limits: LimitsConfig,
+                 positive_theta: bool = True) -> str | None:
     """Why this record means the run has diverged, or None if it has not (one sample's tests;
-    the covariance and the sustained innovation test are `Health`'s)."""
+    the covariance and the sustained innovation test are `Health`'s). ``positive_theta``: θ̂
+    must stay > 0 (the paper's inertial parameters; not a payload mass, which starts at 0)."""
     for name in SIGNALS:
         value = getattr(rec, name)
         if not np.all(np.isfinite(value)):
@@ -26,7 +28,7 @@ def check_health(rec: StepRecord, limits: LimitsConfig) -> str | None:
                 np.abs(rec.v_m_hat).max(), np.abs(rec.v_s_hat).max())
     if speed > limits.max_speed:
         return f"joint speed {speed:.3g} rad/s above limits.max_speed = {limits.max_speed:g}"
-    for name in ("theta_m_hat", "theta_s_hat"):
+    for name in ("theta_m_hat", "theta_s_hat") if positive_theta else ():
         theta = getattr(rec, name)
         if np.any(theta <= 0.0):
             return f"{name} = {np.array2string(theta, precision=4)} left the physical range (> 0)"
@@ -126,6 +128,12 @@ def check_settled(t: np.ndarray, f_h: np.ndarray, f_e_hat: np.ndarray, window: f
 ENGINES = ("fast", "reference")
 
 
+def compiled(sc: Scenario) -> bool:
+    """Whether the compiled engine covers ``sc`` (the paper's arm, closed form, a spring)."""
+    return (sc.robot.kind == "planar2r" and sc.model.backend == "closed-form"
+            and sc.environment.kind == "spring")
+
+
 def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None = None,
              engine: str = "fast") -> Trajectory:
     """Simulate ``sc`` (with ``seed`` replacing ``sc.seed`` if given).
@@ -135,7 +143,9 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
     diverges stops at the first unhealthy sample (`check_health`), and the trajectory then
     holds the samples before it, the time and the reason.
 
-    ``engine="fast"`` runs the compiled twin (`teleobs.fast`) of the loop below;
+    ``engine="fast"`` runs the compiled twin (`teleobs.fast`) of the loop below where it
+    exists (`compiled`: the closed-form 2-DOF arm and a spring); other scenarios, URDF robots
+    among them, run the readable loop;
     ``"reference"`` runs this readable loop, as does any call given its own ``system`` (custom
     components are not compiled). Both give the same trajectory to round-off.
     """
@@ -143,7 +153,7 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
         sc = dataclasses.replace(sc, seed=seed)
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-    if engine == "fast" and system is None:
+    if engine == "fast" and system is None and compiled(sc):
         from ..fast import run_fast
 
         try:
@@ -167,7 +177,7 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
                 # math.sin(inf) and friends: the state has already blown up
                 status, t_div, reason = "diverged", k * sc.dt, f"{type(exc).__name__}: {exc}"
                 break
-            why = check_health(rec, sc.limits)
+            why = check_health(rec, sc.limits, sc.robot.kind == "planar2r")
             if why is None:
                 why = health.check(k, rec, (getattr(state.obs_m, "P", None),
                                             getattr(state.obs_s, "P", None)))
@@ -181,9 +191,19 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
                 columns[name][k] = getattr(rec, name)
         else:
             k = n_steps
-    arrays = {name: col[:k] for name, col in columns.items()} if columns else {
-        name: np.empty((0,) if name == "t" else (0, 2)) for name in SIGNALS}
+    arrays = {name: col[:k] for name, col in columns.items()} if columns else _empty(system)
     return _finish(sc, arrays, status, t_div, reason, health.summary())
+
+
+def _empty(system: TeleopSystem) -> dict[str, np.ndarray]:
+    """The signals of a run that stopped before its first record, with their widths."""
+    m = system.model
+    width = {"n": m.nq, "m": m.n_task, "p": m.n_theta}
+    kinds = {"z_m": "m", "z_s": "m", "f_h": "m", "f_e": "m", "f_h_hat": "m", "f_e_hat": "m",
+             "theta_m_hat": "p", "theta_s_hat": "p"}
+    return {name: np.empty((0,) if name == "t" else
+                           (0, 2 if name == "sample_status" else width[kinds.get(name, "n")]))
+            for name in SIGNALS}
 
 
 def generators(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
@@ -205,4 +225,4 @@ def _finish(sc: Scenario, arrays: dict[str, np.ndarray], status: str, t_div: flo
                       covariance=covariance, scenario_toml=dump_scenario(sc))
 
 
-__all__ = ["Health", "check_health", "covariance_ok", "check_settled", "generators", "simulate"]
+__all__ = ["Health", "check_health", "compiled", "covariance_ok", "check_settled", "generators", "simulate"]

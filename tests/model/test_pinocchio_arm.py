@@ -1,0 +1,95 @@
+"""The Pinocchio-backed model against the closed form (the paper's arm) and against finite
+differences (Panda, UR5)."""
+
+import numpy as np
+import pytest
+
+from teleobs.model import Planar2R
+from teleobs.model.pinocchio_arm import PinocchioArm, payload_parameters, planar_point_masses
+from teleobs.model.robots import load_robot, planar_arm_model
+
+
+def _paper(lengths=(1.0, 1.0), gravity=(0.0, 0.0)):
+    B, pi0 = planar_point_masses(lengths)
+    arm = PinocchioArm(planar_arm_model(lengths), "tool", (0, 1), B, pi0, (*gravity, 0.0))
+    return arm, Planar2R(link_lengths=lengths, gravity_vector=gravity)
+
+
+CASES = [((1.0, 1.0), (0.0, 0.0)), ((0.7, 1.3), (0.0, -9.81)), ((1.2, 0.8), (3.0, -4.0))]
+
+
+@pytest.mark.parametrize("lengths, gravity", CASES)
+def test_paper_arm_through_pinocchio_equals_the_closed_form(lengths, gravity, rng):
+    arm, ref = _paper(lengths, gravity)
+    assert (arm.nq, arm.n_task, arm.n_theta) == (2, 2, 2)
+    for _ in range(25):
+        q, v = rng.uniform(-3, 3, 2), rng.uniform(-2, 2, 2)
+        tau, f = rng.normal(0, 5, 2), rng.normal(0, 3, 2)
+        th = rng.uniform(0.3, 3.0, 2)
+        close = dict(rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(arm.mass_matrix(q, th), ref.mass_matrix(q, th), **close)
+        np.testing.assert_allclose(arm.coriolis_matrix(q, v, th) @ v,
+                                   ref.coriolis_matrix(q, v, th) @ v, **close)
+        np.testing.assert_allclose(arm.gravity(q, th), ref.gravity(q, th), **close)
+        np.testing.assert_allclose(arm.forward_kinematics(q), ref.forward_kinematics(q), **close)
+        np.testing.assert_allclose(arm.jacobian(q), ref.jacobian(q), **close)
+        np.testing.assert_allclose(arm.jacobian_transpose_derivative(q, f),
+                                   ref.jacobian_transpose_derivative(q, f), **close)
+        a = ref.forward_dynamics(q, v, tau, th)
+        np.testing.assert_allclose(arm.forward_dynamics(q, v, tau, th), a, **close)
+        np.testing.assert_allclose(arm.inverse_dynamics(q, v, a, th),
+                                   ref.inverse_dynamics(q, v, a, th), **close)
+        np.testing.assert_allclose(arm.regressor(q, v, a), ref.regressor(q, v, a), **close)
+        dp, dr = (m.forward_dynamics_derivatives(q, v, tau, th) for m in (arm, ref))
+        for name in ("a", "da_dq", "da_dv", "da_dtau", "da_dtheta"):
+            np.testing.assert_allclose(getattr(dp, name), getattr(dr, name), rtol=1e-9,
+                                       atol=1e-9, err_msg=name)
+
+
+@pytest.fixture(params=["panda", "ur5"])
+def robot(request):
+    model, frame = load_robot(request.param)
+    B, pi0 = payload_parameters(model, frame, (0.0, 0.0, 0.05))
+    return PinocchioArm(model, frame, (0, 1, 2), B, pi0, (0.0, 0.0, -9.81))
+
+
+def test_shipped_robots_have_their_joints(robot):
+    assert robot.nq in (6, 7) and robot.n_task == 3 and robot.n_theta == 1
+
+
+def test_derivatives_match_finite_differences(robot, rng):
+    n = robot.nq
+    for _ in range(3):
+        q, v = rng.uniform(-1.5, 1.5, n), rng.uniform(-1, 1, n)
+        tau, f, th = rng.normal(0, 5, n), rng.normal(0, 10, 3), np.array([1.5])
+        d = robot.forward_dynamics_derivatives(q, v, tau, th)
+        eps = 1e-6
+
+        def fd(fun, x):
+            return np.stack([(fun(x + eps * e) - fun(x - eps * e)) / (2 * eps)
+                             for e in np.eye(x.size)], axis=1)
+
+        np.testing.assert_allclose(d.a, robot.forward_dynamics(q, v, tau, th), rtol=1e-12)
+        np.testing.assert_allclose(d.da_dq, fd(lambda x: robot.forward_dynamics(x, v, tau, th),
+                                               q), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(d.da_dv, fd(lambda x: robot.forward_dynamics(q, x, tau, th),
+                                               v), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(d.da_dtheta, fd(lambda x: robot.forward_dynamics(q, v, tau, x),
+                                                   th), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(robot.jacobian_transpose_derivative(q, f),
+                                   fd(lambda x: robot.jacobian(x).T @ f, q), rtol=1e-5,
+                                   atol=1e-6)
+        np.testing.assert_allclose(robot.jacobian(q), fd(robot.forward_kinematics, q),
+                                   rtol=1e-6, atol=1e-8)
+
+
+def test_payload_mass_enters_linearly(robot, rng):
+    n = robot.nq
+    q, v, a = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
+    t0 = robot.inverse_dynamics(q, v, a, np.array([0.0]))
+    t1 = robot.inverse_dynamics(q, v, a, np.array([1.5]))
+    np.testing.assert_allclose(t1 - t0, 1.5 * robot.regressor(q, v, a)[:, 0], rtol=1e-10,
+                               atol=1e-10)
+    M = robot.mass_matrix(q, np.array([1.5]))
+    np.testing.assert_allclose(M, M.T, atol=1e-12)
+    assert np.linalg.eigvalsh(M)[0] > 0
