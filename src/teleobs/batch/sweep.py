@@ -46,7 +46,8 @@ def _columns() -> list[str]:
 def _value(metrics: dict[str, Any], col: str) -> Any:
     path, axis = col.rsplit(".", 1)
     v = get(metrics, path)
-    return None if v is None else v[int(axis) - 1]
+    i = int(axis) - 1
+    return None if v is None or i >= len(v) else v[i]
 
 
 def partial_dir(out: Path) -> Path:
@@ -147,8 +148,9 @@ def sweep(scenario: str, seeds: int, out: Path, fixed: dict[str, Any] | None = N
             path, axis = c.rsplit(".", 1)
             s = summarise(ms, path)
             a = int(axis) - 1
-            row[f"{c}.mean"] = None if s.mean is None else s.mean[a]
-            row[f"{c}.ci95"] = None if s.half_width is None else s.half_width[a]
+            inside = s.mean is not None and a < len(s.mean)
+            row[f"{c}.mean"] = s.mean[a] if inside else None
+            row[f"{c}.ci95"] = s.half_width[a] if inside and s.half_width else None
         summary_rows.append(row)
     with atomic_dir(out, force) as tmp:
         (tmp / "runs.csv").write_text(to_csv(run_rows))

@@ -35,6 +35,30 @@ class DynamicsDerivatives:
     da_dtheta: Matrix
 
 
+@dataclass(frozen=True, slots=True)
+class ForceDynamicsDerivatives:
+    """``a = FD(q, v, τ + s J(q)ᵀ f, θ)`` and its partials in ``q`` (the ``Jᵀ f`` term
+    included), ``v``, ``f`` and ``θ``: the acceleration rows of the EAOB's Jacobian (19)."""
+
+    a: Vector
+    da_dq: Matrix
+    da_dv: Matrix
+    da_df: Matrix
+    da_dtheta: Matrix
+
+
+def force_dynamics_derivatives(model: ManipulatorModel, q: Vector, v: Vector, tau: Vector,
+                               f: Vector, theta: Vector, sign: float) -> ForceDynamicsDerivatives:
+    """`ForceDynamicsDerivatives` from a model's separate derivatives:
+    ``∂a/∂q = ∂FD/∂q + s M⁻¹ ∂(Jᵀ f)/∂q``, ``∂a/∂f = s M⁻¹ Jᵀ``."""
+    jac = model.jacobian(q)
+    d = model.forward_dynamics_derivatives(q, v, tau + sign * (jac.T @ f), theta)
+    s_minv = sign * d.da_dtau
+    return ForceDynamicsDerivatives(
+        a=d.a, da_dq=d.da_dq + s_minv @ model.jacobian_transpose_derivative(q, f),
+        da_dv=d.da_dv, da_df=s_minv @ jac.T, da_dtheta=d.da_dtheta)
+
+
 @runtime_checkable
 class ManipulatorModel(Protocol):
     """Rigid-body model of one serial arm: ``M(q,θ) a + C(q,v,θ) v + g(q,θ) = τ``."""
@@ -87,7 +111,8 @@ class ManipulatorModel(Protocol):
         ...
 
     def regressor(self, q: Vector, v: Vector, a: Vector) -> Matrix:
-        """``Y(q, v, a)`` (n, p) with ``inverse_dynamics(q, v, a, θ) == Y @ θ``."""
+        """``Y(q, v, a) = ∂τ/∂θ`` (n, p); the dynamics are affine in ``θ`` (linear for the
+        paper's arm: ``inverse_dynamics(q, v, a, θ) == Y @ θ``)."""
         ...
 
     def forward_dynamics_derivatives(
@@ -96,5 +121,12 @@ class ManipulatorModel(Protocol):
         """Forward dynamics and its analytic partial derivatives (see `DynamicsDerivatives`)."""
         ...
 
+    def force_dynamics_derivatives(self, q: Vector, v: Vector, tau: Vector, f: Vector,
+                                   theta: Vector, sign: float) -> ForceDynamicsDerivatives:
+        """Forward dynamics under an end-effector force ``s f`` and its partials (see
+        `ForceDynamicsDerivatives`; `force_dynamics_derivatives` composes them)."""
+        ...
 
-__all__ = ["DynamicsDerivatives", "ManipulatorModel"]
+
+__all__ = ["DynamicsDerivatives", "ForceDynamicsDerivatives", "ManipulatorModel",
+           "force_dynamics_derivatives"]

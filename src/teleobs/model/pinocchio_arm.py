@@ -23,14 +23,14 @@ import numpy as np
 import pinocchio as pin
 
 from .._types import Matrix, Vector
-from .base import DynamicsDerivatives
+from .base import DynamicsDerivatives, ForceDynamicsDerivatives
 
 _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
 
 
-def _sym(upper: Matrix) -> Matrix:
-    # Pinocchio fills the upper triangle of M and M⁻¹ only
-    return np.triu(upper) + np.triu(upper, 1).T
+def _sym(upper: Matrix, mask: np.ndarray) -> Matrix:
+    # Pinocchio fills the upper triangle of M and M⁻¹ only; mask[i, j] = i <= j
+    return np.where(mask, upper, upper.T)
 
 
 class PinocchioArm:
@@ -61,12 +61,19 @@ class PinocchioArm:
         n = self.model.nv
         self.B = np.asarray(B, dtype=float).reshape(10 * n, -1)
         self.pi0 = np.asarray(pi0, dtype=float).reshape(10 * n)
-        # links whose inertia depends on θ (the others keep π0 once and for all)
-        self._links = [j for j in range(n) if np.any(self.B[10 * j:10 * j + 10])]
+        # links whose inertia depends on θ, with their rows of π0 and B (the other links
+        # keep π0 once and for all)
+        self._links = [(j, self.pi0[10 * j:10 * j + 10].copy(), self.B[10 * j:10 * j + 10])
+                       for j in range(n) if np.any(self.B[10 * j:10 * j + 10])]
         for j in range(n):
             self.model.inertias[j + 1] = pin.Inertia.FromDynamicParameters(
                 self.pi0[10 * j:10 * j + 10])
-        self._theta: Vector | None = None
+        self._theta_key = b""
+        self._upper = np.triu(np.ones((n, n), dtype=bool))
+        self._jq_key = b""
+        self._J6 = np.zeros((6, n))
+        # fw = S f: the task force in world axes
+        self._S = np.eye(3)[:, list(self.axes)]
 
     # -- sizes -------------------------------------------------------------------------------
 
@@ -86,12 +93,13 @@ class PinocchioArm:
         return int(self.B.shape[1])
 
     def _set(self, theta: Vector) -> None:
-        if self._theta is not None and np.array_equal(theta, self._theta):
+        key = np.asarray(theta, dtype=float).tobytes()
+        if key == self._theta_key:
             return
-        pi = self.pi0 + self.B @ theta
-        for j in self._links:
-            self.model.inertias[j + 1] = pin.Inertia.FromDynamicParameters(pi[10 * j:10 * j + 10])
-        self._theta = np.array(theta, dtype=float)
+        for j, pi0, B in self._links:
+            pi = pi0 + B[:, 0] * float(theta[0]) if B.shape[1] == 1 else pi0 + B @ theta
+            self.model.inertias[j + 1] = pin.Inertia.FromDynamicParameters(pi)
+        self._theta_key = key
 
     # -- kinematics --------------------------------------------------------------------------
 
@@ -101,33 +109,37 @@ class PinocchioArm:
         return self.data.oMf[self.fid].translation[list(self.axes)].copy()
 
     def _frame_jacobian(self, q: Vector) -> Matrix:
-        # (6, n): linear rows 0-2, angular rows 3-5, world-aligned at the tool-frame origin
-        return pin.computeFrameJacobian(self.model, self.data, q, self.fid,
-                                        pin.LOCAL_WORLD_ALIGNED)
+        # (6, n): linear rows 0-2, angular rows 3-5, world-aligned at the tool-frame origin;
+        # kept for the last q (the EAOB asks for J and ∂(Jᵀf)/∂q at the same q)
+        key = np.asarray(q, dtype=float).tobytes()
+        if key != self._jq_key:
+            self._J6 = pin.computeFrameJacobian(self.model, self.data, q, self.fid,
+                                                pin.LOCAL_WORLD_ALIGNED)
+            self._jq_key = key
+        return self._J6
 
     def jacobian(self, q: Vector) -> Matrix:
         """``∂Z/∂q`` (m, n)."""
-        return self._frame_jacobian(q)[list(self.axes), :].copy()
+        return self._frame_jacobian(q)[self.axes, :]
 
     def jacobian_transpose_derivative(self, q: Vector, f: Vector) -> Matrix:
         """``∂(J(q)ᵀ f)/∂q`` at fixed world-frame ``f`` (module docstring), (n, n)."""
-        J6 = self._frame_jacobian(q)
-        fw = np.zeros(3)
-        fw[list(self.axes)] = f
-        lin, z = J6[:3], J6[3:]
-        n = self.nq
-        # D[i, j] = fᵀ (z_a × J_b), a = min(i, j), b = max(i, j)
-        cross = np.cross(z.T[:, None, :], lin.T[None, :, :]) @ fw  # [a, b] = fᵀ (z_a × J_b)
-        upper = np.triu(cross)
-        D = upper + np.triu(upper, 1).T
-        return D.reshape(n, n)
+        return self._jtd(self._frame_jacobian(q), self._S @ f)
+
+    def _jtd(self, J6: Matrix, fw: Vector) -> Matrix:
+        f1, f2, f3 = fw.tolist()
+        # fᵀ (z_a × J_b) = (f × z_a) · J_b = z_aᵀ [f]×ᵀ J_b, [f]× the cross-product matrix
+        skew_t = np.array([[0.0, f3, -f2], [-f3, 0.0, f1], [f2, -f1, 0.0]])
+        C = J6[3:].T @ (skew_t @ J6[:3])  # C[a, b] = fᵀ (z_a × J_b)
+        # D[i, j] = C[min(i, j), max(i, j)]
+        return np.where(self._upper, C, C.T)
 
     # -- dynamics ----------------------------------------------------------------------------
 
     def mass_matrix(self, q: Vector, theta: Vector) -> Matrix:
         """``M(q, θ)`` by CRBA."""
         self._set(theta)
-        return _sym(pin.crba(self.model, self.data, q))
+        return _sym(pin.crba(self.model, self.data, q), self._upper)
 
     def coriolis_matrix(self, q: Vector, v: Vector, theta: Vector) -> Matrix:
         """Pinocchio's Christoffel-consistent ``C(q, v, θ)``."""
@@ -160,10 +172,29 @@ class PinocchioArm:
         self._set(theta)
         pin.computeABADerivatives(self.model, self.data, q, v, tau)
         a = self.data.ddq.copy()
-        minv = _sym(self.data.Minv)
+        minv = _sym(self.data.Minv, self._upper)
         return DynamicsDerivatives(a=a, da_dq=self.data.ddq_dq.copy(),
                                    da_dv=self.data.ddq_dv.copy(), da_dtau=minv,
                                    da_dtheta=-minv @ self.regressor(q, v, a))
+
+
+    def force_dynamics_derivatives(self, q: Vector, v: Vector, tau: Vector, f: Vector,
+                                   theta: Vector, sign: float) -> ForceDynamicsDerivatives:
+        """`ForceDynamicsDerivatives` in one pass: one frame Jacobian, ABA derivatives at
+        ``τ + s Jᵀ f`` and the regressor at the resulting ``a``."""
+        self._set(theta)
+        J6 = self._frame_jacobian(q)
+        fw = self._S @ f
+        # Jᵀ f = J_linᵀ f_w (f_w: the task force in world axes)
+        pin.computeABADerivatives(self.model, self.data, q, v, tau + sign * (fw @ J6[:3]))
+        a = self.data.ddq.copy()
+        minv = _sym(self.data.Minv, self._upper)
+        s_minv = sign * minv
+        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, v, a) @ self.B
+        return ForceDynamicsDerivatives(
+            a=a, da_dq=self.data.ddq_dq + s_minv @ self._jtd(J6, fw),
+            da_dv=self.data.ddq_dv.copy(), da_df=s_minv @ J6[self.axes, :].T,
+            da_dtheta=-minv @ Y)
 
 
 def link_parameters(model: pin.Model) -> Vector:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._types import Matrix, Vector
-from .base import DynamicsDerivatives
+from .base import DynamicsDerivatives, ForceDynamicsDerivatives, force_dynamics_derivatives
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,6 +185,11 @@ class Planar2R:
         """``Y(q, v, a)`` with ``M a + C v + g = Y θ``; columns belong to θ1 and θ2."""
         y11, y12, y22 = self._regressor(*q.tolist(), *v.tolist(), *a.tolist())
         return np.array([[y11, y12], [0.0, y22]])
+
+    def force_dynamics_derivatives(self, q: Vector, v: Vector, tau: Vector, f: Vector,
+                                   theta: Vector, sign: float) -> ForceDynamicsDerivatives:
+        """`base.force_dynamics_derivatives` (composed from the methods here)."""
+        return force_dynamics_derivatives(self, q, v, tau, f, theta, sign)
 
     def forward_dynamics_derivatives(
         self, q: Vector, v: Vector, tau: Vector, theta: Vector

@@ -130,14 +130,11 @@ class ExtendedActiveObserver:
         """``f(x, T)`` of (17a) and its exact Jacobian ``F`` (19)."""
         n, m = self.n, self.m
         q, v, f, theta = self.split(x)
-        jac = self.model.jacobian(q)
-        d = self.model.forward_dynamics_derivatives(q, v, tau + self.force_sign * (jac.T @ f),
-                                                    theta)
-        s_minv = self.force_sign * d.da_dtau
+        d = self.model.force_dynamics_derivatives(q, v, tau, f, theta, self.force_sign)
         F = self._F0.copy()  # holds the constant block ∂q̇/∂v = I
-        F[n:2 * n, :n] = d.da_dq + s_minv @ self.model.jacobian_transpose_derivative(q, f)
+        F[n:2 * n, :n] = d.da_dq
         F[n:2 * n, n:2 * n] = d.da_dv
-        F[n:2 * n, 2 * n:2 * n + m] = s_minv @ jac.T
+        F[n:2 * n, 2 * n:2 * n + m] = d.da_df
         F[n:2 * n, 2 * n + m:] = d.da_dtheta
         fx = self._f0.copy()
         fx[:n] = v

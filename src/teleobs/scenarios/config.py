@@ -6,8 +6,9 @@ in the README is generated from them (``teleobs keys``). The defaults are the pa
 nominal case (Section 4.3.1); the presets under ``presets/`` spell every value out.
 
 Length symbols: ``n`` joints, ``m`` task axes, ``p`` inertial parameters, ``nx = 2n + m + p``
-EAOB states, ``g`` gravity components (2 planar, 3 URDF); ``?``: the value may also be empty. Gain "matrices" are given by their diagonals; covariances either by their diagonal
-or as a full symmetric matrix (a list of rows).
+EAOB states, ``g`` gravity components (2 planar, 3 URDF); ``?``: the value may also be empty.
+Gain "matrices" are given by their diagonals; covariances either by their diagonal or as a full
+symmetric matrix (a list of rows).
 """
 
 from __future__ import annotations

@@ -225,4 +225,5 @@ def _finish(sc: Scenario, arrays: dict[str, np.ndarray], status: str, t_div: flo
                       covariance=covariance, scenario_toml=dump_scenario(sc))
 
 
-__all__ = ["Health", "check_health", "compiled", "covariance_ok", "check_settled", "generators", "simulate"]
+__all__ = ["Health", "check_health", "check_settled", "compiled", "covariance_ok", "generators",
+           "simulate"]

@@ -1,0 +1,106 @@
+"""URDF robots end to end: the paper's arm through Pinocchio equals the closed form, and the
+Panda and UR5 presets estimate the contact force and the unknown payload."""
+
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+from teleobs import load_scenario, simulate
+from teleobs.metrics import compute_metrics
+from teleobs.scenarios import ScenarioError
+from teleobs.simulation import SIGNALS
+
+
+def _backend_pair(args):
+    pid, observer = args
+    sc = load_scenario(pid, {"observer": observer})
+    closed = simulate(sc)  # compiled closed form (held to the reference at 1e-9)
+    pin = simulate(load_scenario(pid, {"observer": observer, "model.backend": "pinocchio"}))
+    worst = max(np.abs(getattr(pin, n) - getattr(closed, n)).max(initial=0.0)
+                / (1.0 + np.abs(getattr(closed, n)).max(initial=0.0)) for n in SIGNALS)
+    return closed.status, pin.status, closed.n_steps, pin.n_steps, worst
+
+
+@pytest.mark.slow
+def test_paper_arm_through_pinocchio_gives_the_closed_form_trajectories():
+    cases = [("paper/nominal", "eaob"), ("paper/both", "eaob"), ("paper/nominal", "nicosia")]
+    with ProcessPoolExecutor(2) as pool:
+        for case, (s1, s2, n1, n2, worst) in zip(cases, pool.map(_backend_pair, cases),
+                                                 strict=True):
+            assert s1 == s2 and n1 == n2, case
+            assert worst < 1e-6, (case, worst)
+
+
+def _robot_run(args):
+    pid, observer = args
+    tr = simulate(load_scenario(pid, {"observer": observer}))
+    return compute_metrics(tr)
+
+
+ROBOT_CASES = {"panda/payload": 1.5, "ur5/contact": 0.8}
+
+
+@pytest.fixture(scope="module")
+def robot_runs():
+    cases = [(pid, obs) for pid in ROBOT_CASES for obs in ("eaob", "nicosia")]
+    with ProcessPoolExecutor(2) as pool:
+        return dict(zip(cases, pool.map(_robot_run, cases), strict=True))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pid", list(ROBOT_CASES))
+def test_eaob_estimates_payload_and_contact_force(robot_runs, pid):
+    m = robot_runs[(pid, "eaob")]
+    assert m["status"] == "ok", m["reason"]
+    mass = ROBOT_CASES[pid]
+    assert abs(m["final_theta_s_hat"][0] - mass) < 0.05 * mass
+    assert abs(m["final_theta_m_hat"][0]) < 0.05  # the master carries nothing
+    assert max(m["f_e_estimation_rms"]["second_half"]) < 0.1
+    # the contact is real: the wall pushes back with the operator's force
+    np.testing.assert_allclose(m["final_f_e"], m["final_f_h"], atol=0.05 * 5.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pid", list(ROBOT_CASES))
+def test_nicosia_with_the_nominal_model_is_far_worse(robot_runs, pid):
+    eaob, nic = robot_runs[(pid, "eaob")], robot_runs[(pid, "nicosia")]
+    assert nic["status"] != "diverged"
+    assert max(nic["f_e_estimation_rms"]["second_half"]) > 10 * max(
+        eaob["f_e_estimation_rms"]["second_half"])
+    assert nic["final_theta_s_hat"] == [0.0]  # no adaptation: the payload stays unknown
+
+
+def test_robot_presets_are_listed():
+    from teleobs.scenarios import preset_ids
+
+    assert {"panda/payload", "ur5/contact"} <= set(preset_ids())
+    sc = load_scenario("panda/payload")
+    assert len(sc.robot.q0) == 7 and len(sc.eaob.slave.Q) == 17
+
+
+@pytest.mark.parametrize("changes, key", [
+    ({"robot.name": "kuka"}, "robot.name"),
+    ({"robot.name": "", "robot.urdf": "no/such.urdf"}, "robot.urdf"),
+    ({"robot.tool_frame": "hand"}, "robot.tool_frame"),
+    ({"robot.task_axes": [0, 3]}, "robot.task_axes"),
+    ({"robot.q0": [0.0] * 6}, "robot.q0"),
+    ({"eaob.slave.Q": [1.0] * 8}, "eaob.slave.Q"),
+    ({"robot.slave_theta": [-1.0]}, "robot.slave_theta"),
+    ({"model.backend": "pinocchio"}, "model.backend"),
+    ({"environment.normal": [0.0, 0.0]}, "environment.normal"),
+])
+def test_bad_robot_keys_name_the_key(changes, key):
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario("panda/payload", changes)
+    assert str(exc.value).startswith(key + " = ") and "\n" not in str(exc.value)
+
+
+def test_a_robot_default_of_the_wrong_size_must_be_set():
+    from teleobs.scenarios import scenario_from_dict
+
+    robot = {"kind": "urdf", "name": "panda", "theta": [0.0], "gravity": [0.0, 0.0, -9.81],
+             "q0": [0.0] * 7, "v0": [0.0] * 7}
+    with pytest.raises(ScenarioError, match=r"operator.amplitude = \(not set\): this robot "
+                                            r"needs 3 entries"):
+        scenario_from_dict({"robot": robot})
