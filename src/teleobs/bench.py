@@ -13,6 +13,8 @@ numbers are reported. The 8-state model is the EAOB of ``paper/both`` (slave sid
 - ``observer_step_p50_us`` … ``_max_us``: the latency distribution of 100,000 observer steps,
   each timed alone, as a real-time loop would see it.
 - ``sweep_runs_per_s``: throughput of ``teleobs sweep`` over all cores.
+- ``eaob_step_us_panda``: one EAOB step of the 7-joint Panda of ``panda/payload`` (17 states,
+  Pinocchio dynamics, the readable implementation).
 """
 
 from __future__ import annotations
@@ -115,6 +117,21 @@ def bench_closed_loop(repeats: int, duration: float) -> tuple[float, float]:
     return wall / traj.n_steps * 1e6, sc.duration / wall
 
 
+def bench_panda(calls: int, batches: int) -> float:
+    """Median µs of one EAOB step of the 7-joint Panda (``panda/payload``, slave side): the
+    readable implementation on Pinocchio (n-DOF runs are not compiled)."""
+    from .observers import Measurement
+
+    sc = load_scenario("panda/payload")
+    model = build_model(sc)
+    obs = build_observer(sc, model, "slave")
+    q0 = np.array(sc.robot.q0)
+    state = obs.init(q0, np.zeros(q0.size))
+    meas = Measurement(sc.dt, q0 + 1e-4, model.gravity(q0, np.array([1.5])))
+    obs.step(state, meas)
+    return _median_us(lambda: obs.step(state, meas), calls, batches)
+
+
 def bench_latency(sc: Any, calls: int) -> dict[str, float]:
     """Percentiles of single, individually timed compiled EAOB steps."""
     Q, R, R_d, HtRinv, H, geo = _eaob_args(sc)
@@ -155,6 +172,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     out["closed_loop_step_us"], out["realtime_factor"] = bench_closed_loop(
         1 if quick else 5, 1.0 if quick else 10.0)
     out.update(bench_latency(sc, 2000 if quick else 100_000))
+    out["eaob_step_us_panda"] = bench_panda(20 if quick else 200, 3 if quick else 9)
     out["sweep_runs_per_s"] = bench_sweep(4 if quick else 40, 1.0 if quick else 10.0)
     out["cores"] = os.cpu_count()
     return out

@@ -57,7 +57,8 @@ def test_bench_reports_every_figure_by_name():
     results = bench_run(quick=True)
     names = ["eaob_step_us", "filterpy_ekf_step_us", "eaob_vs_filterpy", "closed_loop_step_us",
              "realtime_factor", "observer_step_p50_us", "observer_step_p99_us",
-             "observer_step_p999_us", "observer_step_max_us", "sweep_runs_per_s"]
+             "observer_step_p999_us", "observer_step_max_us", "sweep_runs_per_s",
+             "eaob_step_us_panda"]
     for name in names:
         assert name in results
         value = results[name]

@@ -35,8 +35,12 @@ def test_every_output_is_written(out):
     for preset in ("nominal", "params", "noise", "both"):
         assert f"compare_{preset}.png" in names and f"compare_{preset}.pdf" in names
     for f in ("metrics.csv", "metrics.md", "claims.json", "claims.md", "discretisation.md",
-              "report.html", "runs.json"):
+              "report.html", "runs.json", "robots.md", "robot_panda_payload.png",
+              "robot_ur5_contact.png"):
         assert f in names
+    robots = (out / "robots.md").read_text()
+    for preset in ("panda/payload", "ur5/contact"):
+        assert robots.count(f"| {preset} |") == 2  # a row per observer
     claims = json.loads((out / "claims.json").read_text())
     assert [c["id"] for c in claims] == [f"C{i}" for i in range(1, 9)]
     for c in claims:
@@ -67,7 +71,7 @@ def test_report_loads_in_a_headless_browser(out, tmp_path):
     loaded = re.search(r'data-images-loaded="(\d+)/(\d+)"', dom)
     assert loaded, "the page's load check did not run"
     ok, total = map(int, loaded.groups())
-    assert total == 20 and ok == total
+    assert total == 22 and ok == total
     assert '<table id="claims">' in dom and "C8" in dom
     shot = tmp_path / "shot.png"
     subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'u2'}",

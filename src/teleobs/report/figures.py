@@ -138,6 +138,54 @@ def comparison_figure(eaob: Trajectory, nicosia: Trajectory, preset: str) -> Any
     return fig
 
 
+ROBOTS = {"panda/payload": "two Pandas, unknown 1.5 kg payload, wall along x",
+          "ur5/contact": "two UR5s, unknown 0.8 kg tool, wall along y"}
+
+
+def robot_figure(eaob: Trajectory, nicosia: Trajectory, preset: str, mass: float) -> Any:
+    """A URDF-robot case (not a figure of the paper): per task axis the true and estimated
+    contact force with both observers, the slave's end-effector position, and the payload
+    mass the EAOB estimates."""
+    plt = _plt()
+    m = eaob.f_e.shape[1]
+    fig, axes = plt.subplots(3, m, figsize=(4.5 * m, 9.0), constrained_layout=True,
+                             squeeze=False)
+    for c in range(m):
+        ax = axes[0, c]
+        ax.plot(eaob.t, eaob.f_e[:, c], color="0.2", lw=1.4, label="true f_e (EAOB run)")
+        for traj, colour, label in ((nicosia, "tab:orange", "Nicosia f̂_e"),
+                                    (eaob, "tab:blue", "EAOB f̂_e")):
+            ax.plot(traj.t, traj.f_e_hat[:, c], color=colour, lw=0.8, label=label)
+        ax.set_title(f"contact force, axis {c + 1}", fontsize=9, loc="left")
+        ax.set_ylabel("N", fontsize=8)
+        ax = axes[1, c]
+        for traj, colour, label in ((nicosia, "tab:orange", "Nicosia"),
+                                    (eaob, "tab:blue", "EAOB")):
+            ax.plot(traj.t, traj.z_s[:, c], color=colour, lw=0.8, label=label)
+        ax.set_title(f"slave end effector Z_s, axis {c + 1}", fontsize=9, loc="left")
+        ax.set_ylabel("m", fontsize=8)
+        ax = axes[2, c]
+        if c == 0:
+            ax.plot(eaob.t, eaob.theta_s_hat[:, 0], color="tab:blue", lw=0.8,
+                    label="EAOB slave payload")
+            ax.plot(eaob.t, eaob.theta_m_hat[:, 0], color="tab:green", lw=0.8,
+                    label="EAOB master payload")
+            ax.axhline(mass, color="0.4", ls=":", lw=1.0, label=f"true {mass:g} kg")
+            ax.set_title("estimated payload mass", fontsize=9, loc="left")
+            ax.set_ylabel("kg", fontsize=8)
+        else:
+            ax.axis("off")
+    for ax in axes.flat:
+        if ax.axison:
+            ax.set_xlabel("t (s)", fontsize=8)
+            ax.set_xlim(0.0, eaob.duration)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, frameon=False)
+    fig.suptitle(f"{preset}: {ROBOTS[preset]} (seed 0)", fontsize=10)
+    return fig
+
+
 def save(fig: Any, stem: Path) -> list[Path]:
     """Write ``stem.png`` and ``stem.pdf``; close the figure."""
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
@@ -147,4 +195,5 @@ def save(fig: Any, stem: Path) -> list[Path]:
     return paths
 
 
-__all__ = ["PRESETS", "caption", "comparison_figure", "figure_number", "paper_figure", "save"]
+__all__ = ["PRESETS", "ROBOTS", "caption", "comparison_figure", "figure_number", "paper_figure",
+           "robot_figure", "save"]

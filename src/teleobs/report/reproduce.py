@@ -7,7 +7,9 @@ Runs (each a `RunSpec`, re-runnable alone with ``teleobs run``):
 - ``paper/params`` with the EAOB for ``2 × duration`` s, for C2's parameter convergence;
 - the discretisation study: the EAOB presets with every EAOB discretisation at the paper's
   1 ms, and all presets with both observers at 0.1 ms (seed 0; at 0.1 ms one RK4 step per
-  sample in the plant and the observers, a finer step than the default two per 1 ms).
+  sample in the plant and the observers, a finer step than the default two per 1 ms);
+- the URDF-robot cases `figures.ROBOTS` (``panda/payload``, ``ur5/contact``) with both
+  observers for ``duration`` s: their own figure and table rows, not paper claims.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from ..scenarios import load_scenario
 from . import figures
 from .claims import claims_markdown, evaluate
 from .html import markdown_table, page
-from .tables import metrics_markdown, metrics_rows, study_markdown
+from .tables import metrics_markdown, metrics_rows, robots_markdown, study_markdown
 
 OBSERVERS = ("eaob", "nicosia")
 NOISY = ("paper/noise", "paper/both")
@@ -63,6 +65,9 @@ def _plan(seeds: int, duration: float) -> list[RunSpec]:
             specs.append(RunSpec(pid, obs, 0, base + (
                 ("dt", FINE_DT), ("plant.substeps", 1), ("eaob.substeps", 1),
                 ("nicosia.substeps", 1))))
+    for pid in figures.ROBOTS:
+        for obs in OBSERVERS:
+            specs.append(RunSpec(pid, obs, 0, base, keep_trajectory=True))
     return specs
 
 
@@ -84,7 +89,9 @@ def reproduce(out: Path, seeds: int = 10, jobs: int | None = None, duration: flo
 def _render(task: tuple[Path, str, tuple]) -> str:
     """Draw and save one figure (runs in a worker process); returns its name."""
     stem, _, args = task
-    fig = (figures.paper_figure(*args) if len(args) == 4 else figures.comparison_figure(*args))
+    kind, args = args[0], args[1:]
+    fig = {"paper": figures.paper_figure, "compare": figures.comparison_figure,
+           "robot": figures.robot_figure}[kind](*args)
     figures.save(fig, stem)
     return stem.name
 
@@ -136,10 +143,21 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
             for side in ("master", "slave"):
                 n = figures.figure_number(pid, obs, side)
                 tasks.append((d / f"fig{n:02d}", figures.caption(pid, obs, side),
-                              (trajs[obs], pid, obs, side)))
+                              ("paper", trajs[obs], pid, obs, side)))
         tasks.append((d / f"compare_{pid.split('/')[1]}",
                       f"{pid}: EAOB and Nicosia overlaid (seed 0).",
-                      (trajs["eaob"], trajs["nicosia"], pid)))
+                      ("compare", trajs["eaob"], trajs["nicosia"], pid)))
+    robot_rows = []
+    for pid in figures.ROBOTS:
+        runs = {obs: main_runs(pid, obs)[0] for obs in OBSERVERS}
+        mass = load_scenario(pid).robot.slave_theta[0]
+        robot_rows += [(pid, obs, runs[obs].metrics, mass) for obs in OBSERVERS]
+        tasks.append((d / f"robot_{pid.replace('/', '_')}",
+                      f"{pid}: {figures.ROBOTS[pid]}; EAOB and Nicosia (seed 0).",
+                      ("robot", runs["eaob"].trajectory, runs["nicosia"].trajectory, pid,
+                       mass)))
+    robots_md = robots_markdown(robot_rows)
+    (d / "robots.md").write_text(robots_md)
     bar = None if quiet else ProgressBar("figures  ")
     if jobs == 1:
         done = map(_render, tasks)
@@ -177,6 +195,8 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
          markdown_table(metrics_md, "metrics")),
         ("Discretisation study (seed 0; worse axis)", markdown_table(study_md,
                                                                     "discretisation")),
+        ("URDF robots (not in the paper; second half of each run)",
+         markdown_table(robots_md, "robots")),
     ]
     (d / "report.html").write_text(page("teleobs: reproducing the EAOB paper", intro, sections,
                                         figs), encoding="utf-8")

@@ -100,4 +100,23 @@ def study_markdown(entries: list[tuple[str, str, str, float, dict[str, Any]]]) -
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["metrics_markdown", "metrics_rows", "study_markdown"]
+def robots_markdown(rows: list[tuple[str, str, dict[str, Any], float]]) -> str:
+    """The URDF-robot cases, a row per preset × observer: ``(preset, observer, metrics,
+    true payload)``; RMS over the second half."""
+    head = ["preset", "observer", "status", "f_e − f̂_e (N)", "f_h − f̂_e (N)",
+            "final payload θ̂ slave (kg)", "true (kg)", "final f_e (N)", "final f̂_e (N)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+    def vec(v: Any) -> str:
+        return "–" if v is None else ", ".join("–" if x is None else f"{x:.3g}" for x in v)
+
+    for pid, obs, m, mass in rows:
+        status = m["status"] + (f" at {m['t_diverged']:.3g} s" if m["t_diverged"] else "")
+        lines.append("| " + " | ".join([
+            pid, obs, status, vec(m["f_e_estimation_rms"]["second_half"]),
+            vec(m["force_tracking_rms"]["second_half"]), vec(m["final_theta_s_hat"]),
+            f"{mass:g}", vec(m["final_f_e"]), vec(m["final_f_e_hat"])]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["robots_markdown", "metrics_markdown", "metrics_rows", "study_markdown"]
