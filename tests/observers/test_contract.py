@@ -20,3 +20,12 @@ def test_observer_conforms(name, side, disc):
     check_observer(obs, np.array([0.3, 0.9]), sc.dt, model.n_task, model.n_theta)
     # and at the paper's singular start
     check_observer(obs, np.zeros(2), sc.dt, model.n_task, model.n_theta, steps=10)
+
+
+@pytest.mark.parametrize("pid", ["panda/payload", "ur5/contact"])
+@pytest.mark.parametrize("name", sorted(OBSERVERS))
+def test_observer_conforms_on_urdf_robots(pid, name):
+    sc = load_scenario(pid, {"observer": name})
+    model = build_model(sc)
+    obs = build_observer(sc, model, "slave")
+    check_observer(obs, np.array(sc.robot.q0), sc.dt, model.n_task, model.n_theta, steps=15)

@@ -104,3 +104,31 @@ def test_a_robot_default_of_the_wrong_size_must_be_set():
     with pytest.raises(ScenarioError, match=r"operator.amplitude = \(not set\): this robot "
                                             r"needs 3 entries"):
         scenario_from_dict({"robot": robot})
+
+
+@pytest.mark.parametrize("disc", ["kalman-bucy", "cd-ekf", "discrete"])
+def test_every_discretisation_runs_the_panda(disc):
+    tr = simulate(load_scenario("panda/payload", {"duration": 0.3,
+                                                  "eaob.discretisation": disc}))
+    assert tr.status != "diverged", tr.reason
+    assert tr.q_s.shape == (301, 7) and tr.f_e_hat.shape == (301, 2)
+    assert tr.theta_s_hat.shape == (301, 1)
+
+
+@pytest.mark.parametrize("sign", [+1.0, -1.0])
+def test_panda_eaob_jacobian_matches_finite_differences(sign, rng):
+    from teleobs.simulation.build import build_model, build_observer
+
+    sc = load_scenario("panda/payload")
+    model = build_model(sc)
+    obs = build_observer(sc, model, "master" if sign > 0 else "slave")
+    for _ in range(3):
+        x = np.concatenate((np.array(sc.robot.q0) + rng.uniform(-0.3, 0.3, 7),
+                            rng.uniform(-1, 1, 7), rng.normal(0, 5, 2), [rng.uniform(0, 3)]))
+        tau = rng.normal(0, 10, 7)
+        f, F = obs.drift_and_jacobian(x, tau)
+        np.testing.assert_allclose(f, obs.drift(x, tau), rtol=1e-12, atol=1e-12)
+        eps = 1e-6
+        F_fd = np.stack([(obs.drift(x + eps * e, tau) - obs.drift(x - eps * e, tau)) / (2 * eps)
+                         for e in np.eye(x.size)], axis=1)
+        np.testing.assert_allclose(F, F_fd, rtol=1e-5, atol=1e-5)
