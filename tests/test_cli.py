@@ -16,8 +16,9 @@ SHORT = ["--set", "duration=0.05"]
 def test_list_prints_one_line_per_preset(capsys):
     assert main(["list"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert [line.split()[0] for line in lines] == ["paper/both", "paper/noise", "paper/nominal",
-                                                   "paper/params"]
+    assert [line.split()[0] for line in lines] == ["panda/payload", "paper/both", "paper/noise",
+                                                   "paper/nominal", "paper/params",
+                                                   "ur5/contact"]
 
 
 def test_keys_prints_every_key(capsys):

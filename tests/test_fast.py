@@ -8,8 +8,10 @@ from teleobs.observers import DISCRETISATIONS, OBSERVERS
 from teleobs.scenarios import preset_ids
 from teleobs.simulation import SIGNALS
 
-CASES = [(pid, "eaob", d) for pid in preset_ids() for d in DISCRETISATIONS] + [
-    (pid, obs, "cd-ekf") for pid in preset_ids() for obs in OBSERVERS if obs != "eaob"]
+# the compiled engine covers the paper's arm (URDF robots always run the reference loop)
+PAPER = [pid for pid in preset_ids() if pid.startswith("paper/")]
+CASES = [(pid, "eaob", d) for pid in PAPER for d in DISCRETISATIONS] + [
+    (pid, obs, "cd-ekf") for pid in PAPER for obs in OBSERVERS if obs != "eaob"]
 
 
 # The "discrete" form on the noise-free presets amplifies round-off (its gains are huge, see
@@ -90,7 +92,7 @@ def test_whole_preset_runs_agree_to_1e_9():
     """Every preset with both observers, the full 10 s, as the presets define them."""
     from concurrent.futures import ProcessPoolExecutor
 
-    cases = [(pid, obs) for pid in preset_ids() for obs in sorted(OBSERVERS)]
+    cases = [(pid, obs) for pid in PAPER for obs in sorted(OBSERVERS)]
     with ProcessPoolExecutor(2) as pool:
         for case, (fs, rs, ft, rt, worst) in zip(cases, pool.map(_whole_run, cases),
                                                  strict=True):

@@ -21,11 +21,11 @@ from teleobs.scenarios import (
 PAPER = ["paper/both", "paper/noise", "paper/nominal", "paper/params"]
 
 
-def test_presets_are_the_four_paper_cases():
-    assert preset_ids() == PAPER
+def test_presets_are_the_four_paper_cases_and_two_robots():
+    assert preset_ids() == PAPER + ["panda/payload", "ur5/contact"]
 
 
-@pytest.mark.parametrize("pid", PAPER)
+@pytest.mark.parametrize("pid", preset_ids())
 def test_preset_round_trips_through_toml(pid):
     sc = load_scenario(pid)
     assert sc.name == pid
