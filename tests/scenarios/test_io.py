@@ -22,7 +22,7 @@ PAPER = ["paper/both", "paper/noise", "paper/nominal", "paper/params"]
 
 
 def test_presets_are_the_four_paper_cases_and_two_robots():
-    assert preset_ids() == PAPER + ["panda/payload", "ur5/contact"]
+    assert preset_ids() == sorted(PAPER + ["panda/payload", "ur5/contact"])
 
 
 @pytest.mark.parametrize("pid", preset_ids())
