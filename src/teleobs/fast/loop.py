@@ -28,7 +28,7 @@ from .planar2r import accel, fk, gravity_dq, inverse_dynamics, jacobian, jtd, ma
 N_SIG = 21
 # divergence codes of `run` after the non-finite ones (0 … N_SIG − 1)
 DIV_SPEED, DIV_THETA, DIV_FORCE, DIV_INNOVATION, DIV_COVARIANCE = 100, 101, 102, 103, 104
-EIG_EVERY = 10  # as `simulation.runner.EIG_EVERY`
+EIG_EVERY = 100  # as `simulation.runner.EIG_EVERY`
 
 
 @njit(cache=True)

@@ -57,8 +57,9 @@ def covariance_ok(P: np.ndarray) -> bool:
     return True
 
 
-#: samples between eigenvalue checks of P (an 8×8 eigvalsh costs about as much as a sample)
-EIG_EVERY = 10
+#: samples between eigenvalue checks of P (an 8×8 eigvalsh costs about half a compiled sample;
+#: positive definiteness itself is checked at every sample)
+EIG_EVERY = 100
 SIDES = ("master", "slave")
 
 
