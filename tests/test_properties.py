@@ -135,7 +135,8 @@ def test_invalid_values_are_rejected_naming_the_key(case):
 
 
 @SETTINGS
-@given(st.text(min_size=1, max_size=12).filter(lambda k: k not in FIELDS and "." not in k))
+@given(st.text(min_size=1, max_size=12).filter(
+    lambda k: "." not in k and k not in {f.split(".")[0] for f in FIELDS}))
 def test_unknown_keys_are_rejected(key):
     with pytest.raises(ScenarioError, match="unknown key"):
         load_scenario("paper/nominal", {key: 1.0})

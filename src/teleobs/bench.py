@@ -14,7 +14,7 @@ numbers are reported. The 8-state model is the EAOB of ``paper/both`` (slave sid
   each timed alone, as a real-time loop would see it.
 - ``sweep_runs_per_s``: throughput of ``teleobs sweep`` over all cores.
 - ``eaob_step_us_panda``: one EAOB step of the 7-joint Panda of ``panda/payload`` (17 states,
-  Pinocchio dynamics, the readable implementation).
+  Pinocchio dynamics, compiled filter arithmetic, as ``engine="fast"`` runs it).
 """
 
 from __future__ import annotations
@@ -118,13 +118,15 @@ def bench_closed_loop(repeats: int, duration: float) -> tuple[float, float]:
 
 
 def bench_panda(calls: int, batches: int) -> float:
-    """Median µs of one EAOB step of the 7-joint Panda (``panda/payload``, slave side): the
-    readable implementation on Pinocchio (n-DOF runs are not compiled)."""
+    """Median µs of one EAOB step of the 7-joint Panda (``panda/payload``, slave side) as
+    ``engine="fast"`` runs it: Pinocchio dynamics from Python, the filter arithmetic
+    compiled (`teleobs.fast.ekf`)."""
+    from .fast import ekf as kernels
     from .observers import Measurement
 
     sc = load_scenario("panda/payload")
     model = build_model(sc)
-    obs = build_observer(sc, model, "slave")
+    obs = build_observer(sc, model, "slave", kernels)
     q0 = np.array(sc.robot.q0)
     state = obs.init(q0, np.zeros(q0.size))
     meas = Measurement(sc.dt, q0 + 1e-4, model.gravity(q0, np.array([1.5])))

@@ -132,3 +132,17 @@ def test_panda_eaob_jacobian_matches_finite_differences(sign, rng):
         F_fd = np.stack([(obs.drift(x + eps * e, tau) - obs.drift(x - eps * e, tau)) / (2 * eps)
                          for e in np.eye(x.size)], axis=1)
         np.testing.assert_allclose(F, F_fd, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("disc", ["cd-ekf", "discrete", "kalman-bucy"])
+def test_compiled_filter_arithmetic_equals_the_readable_one(disc):
+    """engine="fast" on a URDF robot: the readable loop with `teleobs.fast.ekf`."""
+    sc = load_scenario("panda/payload", {"duration": 0.3, "eaob.discretisation": disc,
+                                         "sensor.noise_variance": 1e-6,
+                                         "sensor.dropout": 0.1})
+    fast, ref = simulate(sc), simulate(sc, engine="reference")
+    assert fast.status == ref.status
+    np.testing.assert_array_equal(fast.sample_status, ref.sample_status)
+    for name in SIGNALS:
+        a, b = getattr(fast, name), getattr(ref, name)
+        assert np.abs(a - b).max(initial=0.0) <= 1e-9 * (1 + np.abs(b).max(initial=0.0)), name

@@ -46,13 +46,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .._types import Matrix, Vector
 from ..model import ManipulatorModel
+from . import ekf
 from .base import MISSING, REJECTED, USED, ForceEstimate, Measurement
-from .ekf import correct, kalman_bucy, nis, propagate
+from .ekf import kalman_bucy
 
 DISCRETISATIONS = ("kalman-bucy", "cd-ekf", "discrete")
 
@@ -93,15 +95,21 @@ class ExtendedActiveObserver:
     model : the observer's model of the arm (its own, possibly wrong, ``θ`` is a state).
     settings : `EaobSettings`.
     force_sign : +1 on the master (estimates ``f_h``), −1 on the slave (estimates ``f_e``).
+    kernels : the filter arithmetic (default `observers.ekf`; see ``__init__``).
     """
 
-    def __init__(self, model: ManipulatorModel, settings: EaobSettings, force_sign: float):
+    def __init__(self, model: ManipulatorModel, settings: EaobSettings, force_sign: float,
+                 kernels: Any = None):
         if settings.discretisation not in DISCRETISATIONS:
             raise ValueError(f"unknown EAOB discretisation {settings.discretisation!r}; "
                              f"choose one of {', '.join(DISCRETISATIONS)}")
         self.model = model
         self.settings = settings
         self.force_sign = float(force_sign)
+        # the filter arithmetic: `observers.ekf` (the reference) or a module with the same
+        # `propagate`, `correct`, `nis` (`teleobs.fast.ekf`, compiled)
+        ek = kernels or ekf
+        self._propagate, self._correct, self._nis = ek.propagate, ek.correct, ek.nis
         n, m, p = model.nq, model.n_task, model.n_theta
         self.n, self.m, self.p = n, m, p
         self.nx = 2 * n + m + p
@@ -167,24 +175,25 @@ class ExtendedActiveObserver:
         if st.discretisation == "kalman-bucy":
             R_gate = st.R / dt if dt > 0.0 else None
             if (sample == USED and R_gate is not None and st.gate < math.inf
-                    and nis(x, P, y, self.H, R_gate) > st.gate):
+                    and self._nis(x, P, y, self.H, R_gate) > st.gate):
                 sample = REJECTED
             # a continuous filter absorbs a sample only over time: none at the first sample
             if dt > 0.0:
                 if sample == USED:
                     x, P = kalman_bucy(x, P, dj, st.Q, self.H, self.R_inv, y, dt, st.substeps)
                 else:
-                    x, P = propagate(x, P, dj, st.Q, dt, st.substeps)
+                    x, P = self._propagate(x, P, dj, st.Q, dt, st.substeps)
         else:
             if dt > 0.0:
                 Q = st.Q if st.discretisation == "cd-ekf" else self._zero_Q
-                x, P = propagate(x, P, dj, Q, dt, st.substeps)
+                x, P = self._propagate(x, P, dj, Q, dt, st.substeps)
                 if st.discretisation == "discrete":
                     P = P + st.Q
-            if sample == USED and st.gate < math.inf and nis(x, P, y, self.H, self.R_d) > st.gate:
+            if (sample == USED and st.gate < math.inf
+                    and self._nis(x, P, y, self.H, self.R_d) > st.gate):
                 sample = REJECTED
             if sample == USED:
-                x, P, _ = correct(x, P, y, self.H, self.R_d)
+                x, P, _ = self._correct(x, P, y, self.H, self.R_d)
         est = self.estimate(x, tau)
         return EaobState(meas.t, x, P), ForceEstimate(est.q, est.v, est.a, est.f, est.theta,
                                                       sample)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from scipy.special import chdtri
@@ -81,8 +82,10 @@ def build_sensor(sc: Scenario) -> PositionSensor:
                           s.resolution)
 
 
-def build_observer(sc: Scenario, model: ManipulatorModel, side: str) -> ForceObserver:
-    """The observer of one side (``"master"`` or ``"slave"``) as the scenario says."""
+def build_observer(sc: Scenario, model: ManipulatorModel, side: str,
+                   kernels: Any = None) -> ForceObserver:
+    """The observer of one side (``"master"`` or ``"slave"``) as the scenario says;
+    ``kernels``: the EAOB's filter arithmetic (default: the readable `observers.ekf`)."""
     sign = MASTER if side == "master" else SLAVE
     theta0 = sc.model.theta_scale * np.array(sc.robot.theta)
     if sc.observer == "eaob":
@@ -92,7 +95,7 @@ def build_observer(sc: Scenario, model: ManipulatorModel, side: str) -> ForceObs
                                 discretisation=sc.eaob.discretisation,
                                 substeps=sc.eaob.substeps,
                                 gate=gate_threshold(sc.eaob.gate, model.nq))
-        return ExtendedActiveObserver(model, settings, sign)
+        return ExtendedActiveObserver(model, settings, sign, kernels)
     cfg = getattr(sc.nicosia, side)
     nsettings = NicosiaSettings(K1=as_matrix(cfg.K1), K2=as_matrix(cfg.K2), theta=theta0,
                                 dt=sc.dt, substeps=sc.nicosia.substeps,
@@ -101,8 +104,9 @@ def build_observer(sc: Scenario, model: ManipulatorModel, side: str) -> ForceObs
     return NicosiaObserver(model, nsettings, sign)
 
 
-def build(sc: Scenario) -> TeleopSystem:
-    """Every component of the teleoperator described by ``sc``."""
+def build(sc: Scenario, kernels: Any = None) -> TeleopSystem:
+    """Every component of the teleoperator described by ``sc`` (``kernels`` as for
+    `build_observer`)."""
     model = build_model(sc)
     operator = FilteredStep(np.array(sc.operator.amplitude), sc.operator.bandwidth)
     sensor = build_sensor(sc)
@@ -115,8 +119,8 @@ def build(sc: Scenario) -> TeleopSystem:
                            sc.plant.substeps),
         sensor_m=sensor,
         sensor_s=sensor,
-        observer_m=build_observer(sc, model, "master"),
-        observer_s=build_observer(sc, model, "slave"),
+        observer_m=build_observer(sc, model, "master", kernels),
+        observer_s=build_observer(sc, model, "slave", kernels),
         channel_ms=CHANNELS["ideal"](),
         channel_sm=CHANNELS["ideal"](),
         controller_m=MasterForceController(

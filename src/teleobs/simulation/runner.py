@@ -146,7 +146,8 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
 
     ``engine="fast"`` runs the compiled twin (`teleobs.fast`) of the loop below where it
     exists (`compiled`: the closed-form 2-DOF arm and a spring); other scenarios, URDF robots
-    among them, run the readable loop;
+    among them, run the readable loop with the EAOB's matrix arithmetic compiled
+    (`teleobs.fast.ekf`);
     ``"reference"`` runs this readable loop, as does any call given its own ``system`` (custom
     components are not compiled). Both give the same trajectory to round-off.
     """
@@ -162,7 +163,13 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
         except Exception:  # noqa: BLE001 - e.g. a singular solve: let the reference say why
             return simulate(sc, system=system, engine="reference")
         return _finish(sc, arrays, status, t_div, reason, covariance)
-    system = system or build(sc)
+    if system is None:
+        # not covered by the compiled loop: the readable loop, with compiled filter arithmetic
+        # under engine="fast"
+        kernels = None
+        if engine == "fast":
+            from ..fast import ekf as kernels
+        system = build(sc, kernels)
     rng, fault_rng = generators(sc.seed)
     n_steps = int(math.floor(sc.duration / sc.dt + 1e-9)) + 1
     state = init(system)
