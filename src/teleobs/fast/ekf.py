@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from .._types import Matrix, Vector
+from .loop import _symmetrise
 
 
 @njit(cache=True)
@@ -53,17 +54,6 @@ def _finish(x, P, kx, kp, h):
     return xn, Pn
 
 
-@njit(cache=True)
-def _sym(P):
-    """``(P + Pᵀ) / 2``, in place."""
-    n = P.shape[0]
-    for i in range(n):
-        for k in range(i + 1, n):
-            m = 0.5 * (P[i, k] + P[k, i])
-            P[i, k] = m
-            P[k, i] = m
-
-
 def propagate(mean: Vector, cov: Matrix, drift_jac: Callable, Q: Matrix, dt: float,
               substeps: int) -> tuple[Vector, Matrix]:
     """`observers.ekf.propagate` with compiled arithmetic."""
@@ -75,17 +65,16 @@ def propagate(mean: Vector, cov: Matrix, drift_jac: Callable, Q: Matrix, dt: flo
     xs = np.empty(n)
     Ps = np.empty((n, n))
     for _ in range(substeps):
-        for stage, c in enumerate((0.0, 0.5 * h, 0.5 * h, h)):
-            if stage == 0:
-                f, F = drift_jac(x)
-            else:
-                _stage(x, P, kx[stage - 1], kp[stage - 1], c, xs, Ps)
-                f, F = drift_jac(xs)
-                Pin = Ps
+        f, F = drift_jac(x)
+        kx[0] = f
+        _cov_deriv(F, P, Q, kp[0])
+        for stage, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
+            _stage(x, P, kx[stage - 1], kp[stage - 1], c, xs, Ps)
+            f, F = drift_jac(xs)
             kx[stage] = f
-            _cov_deriv(F, P if stage == 0 else Pin, Q, kp[stage])
+            _cov_deriv(F, Ps, Q, kp[stage])
         x, P = _finish(x, P, kx, kp, h)
-    _sym(P)
+    _symmetrise(P)
     return x, P
 
 
@@ -103,7 +92,7 @@ def _correct(x, P, y, R):
     for i in range(n):
         A[i, i] += 1.0
     Pn = A @ P @ A.T + K @ R @ K.T
-    _sym(Pn)
+    _symmetrise(Pn)
     return xn, Pn, r
 
 

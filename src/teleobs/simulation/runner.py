@@ -43,6 +43,14 @@ def covariance_ok(P: np.ndarray) -> bool:
     """Whether ``P`` is a healthy covariance: a Cholesky factorisation exists, where a zero
     pivot is allowed only for a state decoupled from the others (a frozen state, zero in ``Q``
     and ``P0``); relative tolerance 1e-14 of the largest variance."""
+    if not np.all(np.isfinite(P)):
+        return False
+    try:
+        np.linalg.cholesky(P)
+        return True  # positive definite: the common case, one LAPACK call
+    except np.linalg.LinAlgError:
+        pass
+    # semi-definite at most: allowed only where a zero pivot belongs to a decoupled state
     n = P.shape[0]
     eps = 1e-14 * float(np.abs(np.diag(P)).max())
     L = np.zeros_like(P)
