@@ -10,6 +10,7 @@ with these kernels to the readable one.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -20,23 +21,27 @@ from .loop import _symmetrise
 
 
 @njit(cache=True)
-def _cov_deriv(F, P, Q, out):
-    """``out = F P + (F P)ᵀ + Q``."""
-    n = P.shape[0]
-    FP = F @ P
-    for i in range(n):
-        for k in range(n):
-            out[i, k] = (FP[i, k] + FP[k, i]) + Q[i, k]
-
-
-@njit(cache=True)
-def _stage(x, P, kx, kp, c, xs, Ps):
-    """``xs = x + c kx``, ``Ps = P + c kp``."""
+def _stage(x, P, Ps, f, F, Q, c, kx, kp, xs_next, Ps_next):
+    """One RK4 stage at the point ``(·, Ps)`` whose drift is ``f`` and Jacobian ``F``:
+    ``kx = f``, ``kp = F Ps + (F Ps)ᵀ + Q``, then the next stage's point
+    ``xs_next = x + c kx``, ``Ps_next = P + c kp`` (``Ps_next`` may be ``Ps``)."""
     n = x.size
+    # F Ps, skipping F's zero entries (the EAOB's F is mostly zero rows)
+    FP = np.zeros((n, n))
     for i in range(n):
-        xs[i] = x[i] + c * kx[i]
         for k in range(n):
-            Ps[i, k] = P[i, k] + c * kp[i, k]
+            a = F[i, k]
+            if a != 0.0:
+                for j in range(n):
+                    FP[i, j] += a * Ps[k, j]
+    for i in range(n):
+        kx[i] = f[i]
+        for k in range(n):
+            kp[i, k] = (FP[i, k] + FP[k, i]) + Q[i, k]
+    for i in range(n):
+        xs_next[i] = x[i] + c * kx[i]
+        for k in range(n):
+            Ps_next[i, k] = P[i, k] + c * kp[i, k]
 
 
 @njit(cache=True)
@@ -66,32 +71,83 @@ def propagate(mean: Vector, cov: Matrix, drift_jac: Callable, Q: Matrix, dt: flo
     Ps = np.empty((n, n))
     for _ in range(substeps):
         f, F = drift_jac(x)
-        kx[0] = f
-        _cov_deriv(F, P, Q, kp[0])
-        for stage, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
-            _stage(x, P, kx[stage - 1], kp[stage - 1], c, xs, Ps)
+        _stage(x, P, P, f, F, Q, 0.5 * h, kx[0], kp[0], xs, Ps)
+        for stage, c in ((1, 0.5 * h), (2, h), (3, 0.0)):
             f, F = drift_jac(xs)
-            kx[stage] = f
-            _cov_deriv(F, Ps, Q, kp[stage])
+            _stage(x, P, Ps, f, F, Q, c, kx[stage], kp[stage], xs, Ps)
         x, P = _finish(x, P, kx, kp, h)
     _symmetrise(P)
     return x, P
 
 
 @njit(cache=True)
+def _spd_solve(S, B):
+    """``S⁻¹ B`` for a symmetric ``S`` (k, k) and ``B`` (k, r): Cholesky ``S = L Lᵀ`` and two
+    triangular solves, written out (LAPACK through numba costs 5 µs at k = 7, this 0.5 µs);
+    LU (``np.linalg.solve``) if ``S`` is not positive definite."""
+    k = S.shape[0]
+    L = np.zeros((k, k))
+    for j in range(k):
+        d = S[j, j]
+        for c in range(j):
+            d -= L[j, c] * L[j, c]
+        if not d > 0.0:
+            return np.linalg.solve(S, B)
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, k):
+            e = S[i, j]
+            for c in range(j):
+                e -= L[i, c] * L[j, c]
+            L[i, j] = e / L[j, j]
+    X = B.copy()
+    for col in range(X.shape[1]):
+        # L z = b, then Lᵀ x = z
+        for i in range(k):
+            e = X[i, col]
+            for c in range(i):
+                e -= L[i, c] * X[c, col]
+            X[i, col] = e / L[i, i]
+        for i in range(k - 1, -1, -1):
+            e = X[i, col]
+            for c in range(i + 1, k):
+                e -= L[c, i] * X[c, col]
+            X[i, col] = e / L[i, i]
+    return X
+
+
+@njit(cache=True)
 def _correct(x, P, y, R):
     k = y.size
     n = x.size
+    # S = H P Hᵀ + R, with H = [I 0]
     S = P[:k, :k] + R
     # K = P Hᵀ S⁻¹ (S symmetric: solve instead of inverting)
-    K = np.linalg.solve(S, P[:k, :].copy()).T.copy()
+    K = _spd_solve(S, P[:k, :].copy()).T.copy()
     r = y - x[:k]
-    xn = x + K @ r
-    # Joseph: P = (I − K H) P (I − K H)ᵀ + K R Kᵀ, with H = [I 0]
-    A = -K @ np.eye(k, n)
+    xn = x.copy()
     for i in range(n):
-        A[i, i] += 1.0
-    Pn = A @ P @ A.T + K @ R @ K.T
+        for c in range(k):
+            xn[i] += K[i, c] * r[c]
+    # Joseph, P = (I − K H) P (I − K H)ᵀ + K R Kᵀ, as A = P − K P[:k] = (I − K H) P, then
+    # A (I − K H)ᵀ = A − A[:, :k] Kᵀ, plus (K R) Kᵀ
+    A = P.copy()
+    for i in range(n):
+        for c in range(k):
+            kc = K[i, c]
+            for j in range(n):
+                A[i, j] -= kc * P[c, j]
+    KR = np.zeros((n, k))
+    for i in range(n):
+        for c in range(k):
+            for d in range(k):
+                KR[i, d] += K[i, c] * R[c, d]
+    Pn = A.copy()
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for c in range(k):
+                s += (KR[i, c] - A[i, c]) * K[j, c]
+            Pn[i, j] += s
     _symmetrise(Pn)
     return xn, Pn, r
 
@@ -106,7 +162,11 @@ def correct(mean: Vector, cov: Matrix, y: Vector, H: Matrix, R: Matrix
 def _nis(x, P, y, R):
     k = y.size
     r = y - x[:k]
-    return r @ np.linalg.solve(P[:k, :k] + R, r)
+    z = _spd_solve(P[:k, :k] + R, r.reshape(k, 1))
+    s = 0.0
+    for i in range(k):
+        s += r[i] * z[i, 0]
+    return s
 
 
 def nis(mean: Vector, cov: Matrix, y: Vector, H: Matrix, R: Matrix) -> float:

@@ -17,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
+import numpy as np
+
 from .._types import Matrix, Vector
 
 
@@ -37,14 +39,18 @@ class DynamicsDerivatives:
 
 @dataclass(frozen=True, slots=True)
 class ForceDynamicsDerivatives:
-    """``a = FD(q, v, τ + s J(q)ᵀ f, θ)`` and its partials in ``q`` (the ``Jᵀ f`` term
-    included), ``v``, ``f`` and ``θ``: the acceleration rows of the EAOB's Jacobian (19)."""
+    """``a = FD(q, v, τ + s J(q)ᵀ f, θ)`` (n,) and its Jacobian ``da_dx`` in
+    ``[q, v, f, θ]`` (n, 2n + m + p; the ``Jᵀ f`` term included in ``∂/∂q``): the
+    acceleration rows of the EAOB's Jacobian (19)."""
 
     a: Vector
-    da_dq: Matrix
-    da_dv: Matrix
-    da_df: Matrix
-    da_dtheta: Matrix
+    da_dx: Matrix
+
+
+def force_forward_dynamics(model: ManipulatorModel, q: Vector, v: Vector, tau: Vector,
+                           f: Vector, theta: Vector, sign: float) -> Vector:
+    """``a = FD(q, v, τ + s J(q)ᵀ f, θ)`` from a model's own methods."""
+    return model.forward_dynamics(q, v, tau + sign * (model.jacobian(q).T @ f), theta)
 
 
 def force_dynamics_derivatives(model: ManipulatorModel, q: Vector, v: Vector, tau: Vector,
@@ -54,9 +60,9 @@ def force_dynamics_derivatives(model: ManipulatorModel, q: Vector, v: Vector, ta
     jac = model.jacobian(q)
     d = model.forward_dynamics_derivatives(q, v, tau + sign * (jac.T @ f), theta)
     s_minv = sign * d.da_dtau
+    da_dq = d.da_dq + s_minv @ model.jacobian_transpose_derivative(q, f)
     return ForceDynamicsDerivatives(
-        a=d.a, da_dq=d.da_dq + s_minv @ model.jacobian_transpose_derivative(q, f),
-        da_dv=d.da_dv, da_df=s_minv @ jac.T, da_dtheta=d.da_dtheta)
+        a=d.a, da_dx=np.hstack((da_dq, d.da_dv, s_minv @ jac.T, d.da_dtheta)))
 
 
 @runtime_checkable
@@ -121,6 +127,12 @@ class ManipulatorModel(Protocol):
         """Forward dynamics and its analytic partial derivatives (see `DynamicsDerivatives`)."""
         ...
 
+    def force_forward_dynamics(self, q: Vector, v: Vector, tau: Vector, f: Vector,
+                               theta: Vector, sign: float) -> Vector:
+        """Forward dynamics under an end-effector force ``s f``: ``FD(q, v, τ + s Jᵀ f, θ)``
+        (`force_forward_dynamics` composes it)."""
+        ...
+
     def force_dynamics_derivatives(self, q: Vector, v: Vector, tau: Vector, f: Vector,
                                    theta: Vector, sign: float) -> ForceDynamicsDerivatives:
         """Forward dynamics under an end-effector force ``s f`` and its partials (see
@@ -129,4 +141,4 @@ class ManipulatorModel(Protocol):
 
 
 __all__ = ["DynamicsDerivatives", "ForceDynamicsDerivatives", "ManipulatorModel",
-           "force_dynamics_derivatives"]
+           "force_dynamics_derivatives", "force_forward_dynamics"]

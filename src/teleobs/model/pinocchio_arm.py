@@ -6,7 +6,11 @@ The inertial parameters the observers estimate are an affine function of ``θ`` 
                            [m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]
 
 (inertia about the joint frame's origin), so the dynamics stay linear in ``θ`` and
-``∂τ/∂θ = Y(q, v, a) B`` with Y from ``pinocchio.computeJointTorqueRegressor``. Two
+``∂τ/∂θ = Y(q, v, a) B`` with Y from ``pinocchio.computeJointTorqueRegressor``. Because the
+inverse dynamics are linear in ``π``, column ``c`` of ``Y B`` is also the RNEA of a "phantom"
+copy of the arm whose links have the parameters ``B[:, c]``; that is three times cheaper than
+the whole regressor for one parameter, and used when every ``B[:, c]`` is a rigid-body
+inertia's (a first moment needs a mass). Two
 parameterisations are built here: `payload_parameters` (θ = the mass of a point payload at a
 fixed place in the tool frame, the links as the URDF says) and `planar_point_masses` (the
 paper's ``θ = [m1 l1², m2 l2²]``).
@@ -23,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._types import Matrix, Vector
+from .arm_kernels import acceleration_rows, applied_torque
 from .base import DynamicsDerivatives, ForceDynamicsDerivatives
 
 _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
@@ -58,6 +63,7 @@ class PinocchioArm:
         self.data = self.model.createData()
         self.fid = self.model.getFrameId(tool_frame)
         self.axes = tuple(int(a) for a in axes)
+        self._axes = np.array(self.axes, dtype=np.int64)
         n = self.model.nv
         self.B = np.asarray(B, dtype=float).reshape(10 * n, -1)
         self.pi0 = np.asarray(pi0, dtype=float).reshape(10 * n)
@@ -69,6 +75,7 @@ class PinocchioArm:
             self.model.inertias[j + 1] = pin.Inertia.FromDynamicParameters(
                 self.pi0[10 * j:10 * j + 10])
         self._theta_key = b""
+        self._phantoms = _phantoms(self.model, self.B)
         self._upper = np.triu(np.ones((n, n), dtype=bool))
         self._jq_key = b""
         self._J6 = np.zeros((6, n))
@@ -163,8 +170,14 @@ class PinocchioArm:
 
     def regressor(self, q: Vector, v: Vector, a: Vector) -> Matrix:
         """``∂τ/∂θ = Y(q, v, a) B`` (n, p); ``τ = Y(q, v, a) (π0 + B θ)``."""
-        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, v, a)
-        return Y @ self.B
+        if self._phantoms is None:
+            return pin.computeJointTorqueRegressor(self.model, self.data, q, v, a) @ self.B
+        # column c: the inverse dynamics of the links' parameters B[:, c] (module docstring)
+        if len(self._phantoms) == 1:
+            model, data = self._phantoms[0]
+            return pin.rnea(model, data, q, v, a).reshape(-1, 1)
+        return np.stack([pin.rnea(model, data, q, v, a) for model, data in self._phantoms],
+                        axis=1)
 
     def forward_dynamics_derivatives(self, q: Vector, v: Vector, tau: Vector,
                                      theta: Vector) -> DynamicsDerivatives:
@@ -181,20 +194,46 @@ class PinocchioArm:
     def force_dynamics_derivatives(self, q: Vector, v: Vector, tau: Vector, f: Vector,
                                    theta: Vector, sign: float) -> ForceDynamicsDerivatives:
         """`ForceDynamicsDerivatives` in one pass: one frame Jacobian, ABA derivatives at
-        ``τ + s Jᵀ f`` and the regressor at the resulting ``a``."""
+        ``τ + s Jᵀ f``, the regressor at the resulting ``a``, and the products that make the
+        rows of (19) compiled (`arm_kernels.acceleration_rows`)."""
         self._set(theta)
         J6 = self._frame_jacobian(q)
-        fw = self._S @ f
-        # Jᵀ f = J_linᵀ f_w (f_w: the task force in world axes)
-        pin.computeABADerivatives(self.model, self.data, q, v, tau + sign * (fw @ J6[:3]))
+        f = np.asarray(f, dtype=float)
+        pin.computeABADerivatives(self.model, self.data, q, v,
+                                  applied_torque(tau, J6, f, self._axes, sign))
         a = self.data.ddq.copy()
-        minv = _sym(self.data.Minv, self._upper)
-        s_minv = sign * minv
-        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, v, a) @ self.B
-        return ForceDynamicsDerivatives(
-            a=a, da_dq=self.data.ddq_dq + s_minv @ self._jtd(J6, fw),
-            da_dv=self.data.ddq_dv.copy(), da_df=s_minv @ J6[self.axes, :].T,
-            da_dtheta=-minv @ Y)
+        rows = acceleration_rows(self.data.Minv, self.data.ddq_dq, self.data.ddq_dv, J6,
+                                 self.regressor(q, v, a), f, sign, self._axes)
+        return ForceDynamicsDerivatives(a=a, da_dx=rows)
+
+    def force_forward_dynamics(self, q: Vector, v: Vector, tau: Vector, f: Vector,
+                               theta: Vector, sign: float) -> Vector:
+        """``a`` by ABA at ``τ + s Jᵀ f``."""
+        self._set(theta)
+        tau_f = applied_torque(tau, self._frame_jacobian(q), np.asarray(f, dtype=float),
+                               self._axes, sign)
+        return pin.aba(self.model, self.data, q, v, tau_f).copy()
+
+
+def _phantoms(model: pin.Model, B: Matrix) -> list[tuple[pin.Model, pin.Data]] | None:
+    """For each column of ``B``, a copy of ``model`` whose link j has the standard parameters
+    ``B[10j:10j+10, c]`` (and its data); None if one of them is not a rigid-body inertia's."""
+    out = []
+    for column in B.T:
+        phantom = model.copy()
+        for j in range(model.nv):
+            pi = column[10 * j:10 * j + 10]
+            if pi[0] != 0.0:
+                phantom.inertias[j + 1] = pin.Inertia.FromDynamicParameters(pi)
+            elif np.any(pi[1:4]):
+                return None  # a first moment without a mass
+            else:
+                # no mass: a rotational inertia about the joint frame's origin, or nothing
+                xx, xy, yy, xz, yz, zz = pi[4:]
+                phantom.inertias[j + 1] = pin.Inertia(
+                    0.0, np.zeros(3), np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
+        out.append((phantom, phantom.createData()))
+    return out
 
 
 def link_parameters(model: pin.Model) -> Vector:

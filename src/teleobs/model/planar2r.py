@@ -24,7 +24,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._types import Matrix, Vector
-from .base import DynamicsDerivatives, ForceDynamicsDerivatives, force_dynamics_derivatives
+from .base import (
+    DynamicsDerivatives,
+    ForceDynamicsDerivatives,
+    force_dynamics_derivatives,
+    force_forward_dynamics,
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,6 +190,11 @@ class Planar2R:
         """``Y(q, v, a)`` with ``M a + C v + g = Y θ``; columns belong to θ1 and θ2."""
         y11, y12, y22 = self._regressor(*q.tolist(), *v.tolist(), *a.tolist())
         return np.array([[y11, y12], [0.0, y22]])
+
+    def force_forward_dynamics(self, q: Vector, v: Vector, tau: Vector, f: Vector,
+                               theta: Vector, sign: float) -> Vector:
+        """`base.force_forward_dynamics` (composed from the methods here)."""
+        return force_forward_dynamics(self, q, v, tau, f, theta, sign)
 
     def force_dynamics_derivatives(self, q: Vector, v: Vector, tau: Vector, f: Vector,
                                    theta: Vector, sign: float) -> ForceDynamicsDerivatives:

@@ -129,21 +129,21 @@ class ExtendedActiveObserver:
 
     def drift(self, x: Vector, tau: Vector) -> Vector:
         """``f(x, T)`` of (17a)."""
+        n = self.n
         q, v, f, theta = self.split(x)
-        a = self.model.forward_dynamics(
-            q, v, tau + self.force_sign * (self.model.jacobian(q).T @ f), theta)
-        return np.concatenate((v, a, np.zeros(self.m + self.p)))
+        fx = self._f0.copy()
+        fx[:n] = v
+        fx[n:2 * n] = self.model.force_forward_dynamics(q, v, tau, f, theta, self.force_sign)
+        return fx
 
     def drift_and_jacobian(self, x: Vector, tau: Vector) -> tuple[Vector, Matrix]:
         """``f(x, T)`` of (17a) and its exact Jacobian ``F`` (19)."""
-        n, m = self.n, self.m
+        n = self.n
         q, v, f, theta = self.split(x)
         d = self.model.force_dynamics_derivatives(q, v, tau, f, theta, self.force_sign)
         F = self._F0.copy()  # holds the constant block ∂q̇/∂v = I
-        F[n:2 * n, :n] = d.da_dq
-        F[n:2 * n, n:2 * n] = d.da_dv
-        F[n:2 * n, 2 * n:2 * n + m] = d.da_df
-        F[n:2 * n, 2 * n + m:] = d.da_dtheta
+        # the acceleration rows [∂a/∂q, ∂a/∂v, ∂a/∂f, ∂a/∂θ]
+        F[n:2 * n] = d.da_dx
         fx = self._f0.copy()
         fx[:n] = v
         fx[n:2 * n] = d.a
@@ -171,7 +171,7 @@ class ExtendedActiveObserver:
         def dj(xx: Vector) -> tuple[Vector, Matrix]:
             return self.drift_and_jacobian(xx, tau)
 
-        sample = USED if np.all(np.isfinite(y)) else MISSING
+        sample = USED if np.isfinite(y).all() else MISSING
         if st.discretisation == "kalman-bucy":
             R_gate = st.R / dt if dt > 0.0 else None
             if (sample == USED and R_gate is not None and st.gate < math.inf
@@ -194,15 +194,15 @@ class ExtendedActiveObserver:
                 sample = REJECTED
             if sample == USED:
                 x, P, _ = self._correct(x, P, y, self.H, self.R_d)
-        est = self.estimate(x, tau)
-        return EaobState(meas.t, x, P), ForceEstimate(est.q, est.v, est.a, est.f, est.theta,
-                                                      sample)
+        return EaobState(meas.t, x, P), self.estimate(x, tau, sample)
 
-    def estimate(self, x: Vector, tau: Vector) -> ForceEstimate:
-        """The named estimate of state ``x``; ``a`` is the model acceleration under ``tau``."""
-        q, v, f, theta = self.split(x)
-        a = self.drift(x, tau)[self.n:2 * self.n]
-        return ForceEstimate(q=q.copy(), v=v.copy(), a=a, f=f.copy(), theta=theta.copy())
+    def estimate(self, x: Vector, tau: Vector, sample: int = USED) -> ForceEstimate:
+        """The named estimate of state ``x``; ``a`` is the model acceleration under ``tau``;
+        ``sample`` what became of the measurement (`ForceEstimate`)."""
+        # one copy, so that the estimate shares no memory with the state
+        q, v, f, theta = self.split(x.copy())
+        a = self.model.force_forward_dynamics(q, v, tau, f, theta, self.force_sign)
+        return ForceEstimate(q=q, v=v, a=a, f=f, theta=theta, sample=sample)
 
 
 __all__ = ["DISCRETISATIONS", "EaobSettings", "EaobState", "ExtendedActiveObserver"]
