@@ -14,7 +14,9 @@ numbers are reported. The 8-state model is the EAOB of ``paper/both`` (slave sid
   each timed alone, as a real-time loop would see it.
 - ``sweep_runs_per_s``: throughput of ``teleobs sweep`` over all cores.
 - ``eaob_step_us_panda``: one EAOB step of the 7-joint Panda of ``panda/payload`` (17 states,
-  Pinocchio dynamics, compiled filter arithmetic, as ``engine="fast"`` runs it).
+  Pinocchio dynamics, the filter operations compiled: `fast.arm.ArmEaob`, as ``engine="fast"``
+  runs it); its peer ``eaob_step_us_panda_readable``, the readable observer (numpy,
+  ``engine="reference"``), and ``panda_readable_vs_compiled`` the ratio.
 """
 
 from __future__ import annotations
@@ -117,16 +119,16 @@ def bench_closed_loop(repeats: int, duration: float) -> tuple[float, float]:
     return wall / traj.n_steps * 1e6, sc.duration / wall
 
 
-def bench_panda(calls: int, batches: int) -> float:
-    """Median µs of one EAOB step of the 7-joint Panda (``panda/payload``, slave side) as
-    ``engine="fast"`` runs it: Pinocchio dynamics from Python, the filter arithmetic
-    compiled (`teleobs.fast.ekf`)."""
-    from .fast import ekf as kernels
-    from .observers import Measurement
+def bench_panda(calls: int, batches: int, compiled: bool = True) -> float:
+    """Median µs of one EAOB step of the 7-joint Panda (``panda/payload``, slave side):
+    Pinocchio dynamics from Python, the filter operations compiled (`teleobs.fast.arm.ArmEaob`,
+    ``engine="fast"``) or in numpy (``compiled=False``, the readable observer)."""
+    from .fast.arm import ArmEaob
+    from .observers import ExtendedActiveObserver, Measurement
 
     sc = load_scenario("panda/payload")
     model = build_model(sc)
-    obs = build_observer(sc, model, "slave", kernels)
+    obs = build_observer(sc, model, "slave", ArmEaob if compiled else ExtendedActiveObserver)
     q0 = np.array(sc.robot.q0)
     state = obs.init(q0, np.zeros(q0.size))
     meas = Measurement(sc.dt, q0 + 1e-4, model.gravity(q0, np.array([1.5])))
@@ -174,7 +176,11 @@ def run(quick: bool = False) -> dict[str, Any]:
     out["closed_loop_step_us"], out["realtime_factor"] = bench_closed_loop(
         1 if quick else 5, 1.0 if quick else 10.0)
     out.update(bench_latency(sc, 2000 if quick else 100_000))
-    out["eaob_step_us_panda"] = bench_panda(20 if quick else 200, 3 if quick else 9)
+    panda = (20, 3) if quick else (200, 9)
+    out["eaob_step_us_panda"] = bench_panda(*panda)
+    out["eaob_step_us_panda_readable"] = bench_panda(*panda, compiled=False)
+    out["panda_readable_vs_compiled"] = (out["eaob_step_us_panda_readable"]
+                                         / out["eaob_step_us_panda"])
     out["sweep_runs_per_s"] = bench_sweep(4 if quick else 40, 1.0 if quick else 10.0)
     out["cores"] = os.cpu_count()
     return out

@@ -44,6 +44,13 @@ def test_paper_arm_through_pinocchio_equals_the_closed_form(lengths, gravity, rn
         for name in ("a", "da_dq", "da_dv", "da_dtau", "da_dtheta"):
             np.testing.assert_allclose(getattr(dp, name), getattr(dr, name), rtol=1e-9,
                                        atol=1e-9, err_msg=name)
+        for s in (1.0, -1.0):
+            # the EAOB's fused call (compiled products) against the closed form's composition
+            fp, fr = (m.force_dynamics_derivatives(q, v, tau, f, th, s) for m in (arm, ref))
+            np.testing.assert_allclose(fp.a, fr.a, **close)
+            np.testing.assert_allclose(fp.da_dx, fr.da_dx, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(arm.force_forward_dynamics(q, v, tau, f, th, s), fr.a,
+                                       **close)
 
 
 @pytest.fixture(params=["panda", "ur5"])
@@ -81,6 +88,46 @@ def test_derivatives_match_finite_differences(robot, rng):
                                    atol=1e-6)
         np.testing.assert_allclose(robot.jacobian(q), fd(robot.forward_kinematics, q),
                                    rtol=1e-6, atol=1e-8)
+
+
+def test_fused_force_derivatives_equal_their_composition(robot, rng):
+    """`PinocchioArm.force_dynamics_derivatives` (one pass, compiled products) against
+    `base.force_dynamics_derivatives` built from the model's separate numpy methods."""
+    from teleobs.model.base import force_dynamics_derivatives, force_forward_dynamics
+
+    n = robot.nq
+    for s in (1.0, -1.0):
+        q, v = rng.uniform(-1.5, 1.5, n), rng.uniform(-1, 1, n)
+        tau, f, th = rng.normal(0, 5, n), rng.normal(0, 10, 3), np.array([0.7])
+        got = robot.force_dynamics_derivatives(q, v, tau, f, th, s)
+        want = force_dynamics_derivatives(robot, q, v, tau, f, th, s)
+        assert got.da_dx.shape == (n, 2 * n + 3 + 1)
+        np.testing.assert_allclose(got.a, want.a, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got.da_dx, want.da_dx, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(robot.force_forward_dynamics(q, v, tau, f, th, s),
+                                   force_forward_dynamics(robot, q, v, tau, f, th, s),
+                                   rtol=1e-12, atol=1e-12)
+
+
+def test_phantom_regressor_equals_pinocchios_regressor(rng):
+    """∂τ/∂θ by the RNEA of the parameters B[:, c] against Y(q, v, a) B, for a payload, a
+    mass-free rotational inertia, and a first moment without a mass (which needs Y)."""
+    import pinocchio as pin
+
+    model, frame = load_robot("panda")
+    B_pay, pi0 = payload_parameters(model, frame, (0.01, 0.0, 0.05))
+    B_rot = np.zeros_like(B_pay)
+    B_rot[10 * 3 + 4:10 * 3 + 10, 0] = [0.1, 0.01, 0.2, 0.0, 0.02, 0.3]  # I of link 4 alone
+    B_mom = np.zeros_like(B_pay)
+    B_mom[10 * 5 + 1, 0] = 1.0  # m c_x of link 6 alone
+    B_two = np.hstack((B_pay, B_rot))
+    for B, phantom in ((B_pay, True), (B_two, True), (np.hstack((B_two, B_mom)), False)):
+        arm = PinocchioArm(model, frame, (0, 1, 2), B, pi0, (0.0, 0.0, -9.81))
+        assert (arm._phantoms is not None) == phantom
+        for _ in range(3):
+            q, v, a = rng.uniform(-1.5, 1.5, (3, arm.nq))
+            Y = pin.computeJointTorqueRegressor(arm.model, arm.model.createData(), q, v, a)
+            np.testing.assert_allclose(arm.regressor(q, v, a), Y @ B, rtol=1e-10, atol=1e-10)
 
 
 def test_payload_mass_enters_linearly(robot, rng):

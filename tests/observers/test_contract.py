@@ -29,3 +29,14 @@ def test_observer_conforms_on_urdf_robots(pid, name):
     model = build_model(sc)
     obs = build_observer(sc, model, "slave")
     check_observer(obs, np.array(sc.robot.q0), sc.dt, model.n_task, model.n_theta, steps=15)
+
+
+@pytest.mark.parametrize("disc", DISCRETISATIONS)
+@pytest.mark.parametrize("side", ["master", "slave"])
+def test_compiled_arm_eaob_conforms(side, disc):
+    from teleobs.fast.arm import ArmEaob
+
+    sc = load_scenario("panda/payload", {"eaob.discretisation": disc})
+    model = build_model(sc)
+    obs = build_observer(sc, model, side, ArmEaob)
+    check_observer(obs, np.array(sc.robot.q0), sc.dt, model.n_task, model.n_theta, steps=15)

@@ -136,7 +136,7 @@ def test_panda_eaob_jacobian_matches_finite_differences(sign, rng):
 
 @pytest.mark.parametrize("disc", ["cd-ekf", "discrete", "kalman-bucy"])
 def test_compiled_filter_arithmetic_equals_the_readable_one(disc):
-    """engine="fast" on a URDF robot: the readable loop with `teleobs.fast.ekf`."""
+    """engine="fast" on a URDF robot: the readable loop with `teleobs.fast.arm.ArmEaob`."""
     sc = load_scenario("panda/payload", {"duration": 0.3, "eaob.discretisation": disc,
                                          "sensor.noise_variance": 1e-6,
                                          "sensor.dropout": 0.1})

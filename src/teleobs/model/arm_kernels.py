@@ -12,16 +12,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+# The kernels write into arrays the caller allocates: numba's boxing of a returned array costs
+# more (0.6 µs) than numpy's allocation (0.15 µs).
+
 
 @njit(cache=True)
-def applied_torque(tau, J6, f, axes, sign):
-    """``τ + s Jᵀ f`` with ``J = J6[axes]`` (n,)."""
-    out = tau.copy()
+def applied_torque(tau, J6, f, axes, sign, out):
+    """``out = τ + s Jᵀ f`` with ``J = J6[axes]`` (n,)."""
+    for i in range(out.size):
+        out[i] = tau[i]
     for c in range(axes.size):
         fc = sign * f[c]
         for i in range(out.size):
             out[i] += J6[axes[c], i] * fc
-    return out
 
 
 @njit(cache=True)
@@ -34,8 +37,8 @@ def task_jacobian(J6, axes):
 
 
 @njit(cache=True)
-def acceleration_rows(minv_upper, ddq_dq, ddq_dv, J6, YB, f, sign, axes):
-    """``[∂a/∂q | ∂a/∂v | ∂a/∂f | ∂a/∂θ]`` (n, 2n + m + p) of ``a = FD(q, v, τ + s Jᵀ f, θ)``
+def acceleration_rows(minv_upper, ddq_dq, ddq_dv, J6, YB, f, sign, axes, out):
+    """``out = [∂a/∂q | ∂a/∂v | ∂a/∂f | ∂a/∂θ]`` (n, 2n + m + p) of ``a = FD(q, v, τ + s Jᵀ f, θ)``
     from Pinocchio's ABA derivatives (``minv_upper``: ``M⁻¹``, upper triangle filled) and
     ``YB = ∂τ/∂θ`` (n, p)::
 
@@ -61,7 +64,6 @@ def acceleration_rows(minv_upper, ddq_dq, ddq_dv, J6, YB, f, sign, axes):
             d = fw[0] * cx + fw[1] * cy + fw[2] * cz
             D[i, j] = d
             D[j, i] = d
-    out = np.empty((n, 2 * n + m + p))
     for i in range(n):
         for j in range(n):
             s = 0.0
@@ -79,7 +81,6 @@ def acceleration_rows(minv_upper, ddq_dq, ddq_dv, J6, YB, f, sign, axes):
             for k in range(n):
                 s += Mi[i, k] * YB[k, c]
             out[i, 2 * n + m + c] = -s
-    return out
 
 
 __all__ = ["acceleration_rows", "applied_torque", "task_jacobian"]

@@ -99,6 +99,22 @@ class PinocchioArm:
         """Number of estimated parameters."""
         return int(self.B.shape[1])
 
+    @property
+    def frame_id(self) -> int:
+        """Pinocchio's index of the tool frame."""
+        return int(self.fid)
+
+    @property
+    def axes_index(self) -> np.ndarray:
+        """``axes`` as an int64 array (for compiled callers)."""
+        return self._axes
+
+    def pinocchio_model(self, theta: Vector) -> tuple[pin.Model, pin.Data]:
+        """The Pinocchio model with the inertias of ``θ``, and its data (for callers that run
+        Pinocchio's algorithms themselves, `teleobs.fast.arm`)."""
+        self._set(theta)
+        return self.model, self.data
+
     def _set(self, theta: Vector) -> None:
         key = np.asarray(theta, dtype=float).tobytes()
         if key == self._theta_key:
@@ -199,20 +215,25 @@ class PinocchioArm:
         self._set(theta)
         J6 = self._frame_jacobian(q)
         f = np.asarray(f, dtype=float)
-        pin.computeABADerivatives(self.model, self.data, q, v,
-                                  applied_torque(tau, J6, f, self._axes, sign))
+        pin.computeABADerivatives(self.model, self.data, q, v, self._applied(tau, J6, f, sign))
         a = self.data.ddq.copy()
-        rows = acceleration_rows(self.data.Minv, self.data.ddq_dq, self.data.ddq_dv, J6,
-                                 self.regressor(q, v, a), f, sign, self._axes)
+        rows = np.empty((a.size, 2 * a.size + f.size + self.n_theta))
+        acceleration_rows(self.data.Minv, self.data.ddq_dq, self.data.ddq_dv, J6,
+                          self.regressor(q, v, a), f, sign, self._axes, rows)
         return ForceDynamicsDerivatives(a=a, da_dx=rows)
 
     def force_forward_dynamics(self, q: Vector, v: Vector, tau: Vector, f: Vector,
                                theta: Vector, sign: float) -> Vector:
         """``a`` by ABA at ``τ + s Jᵀ f``."""
         self._set(theta)
-        tau_f = applied_torque(tau, self._frame_jacobian(q), np.asarray(f, dtype=float),
-                               self._axes, sign)
+        tau_f = self._applied(tau, self._frame_jacobian(q), np.asarray(f, dtype=float), sign)
         return pin.aba(self.model, self.data, q, v, tau_f).copy()
+
+    def _applied(self, tau: Vector, J6: Matrix, f: Vector, sign: float) -> Vector:
+        # τ + s Jᵀ f
+        out = np.empty(tau.size)
+        applied_torque(tau, J6, f, self._axes, sign, out)
+        return out
 
 
 def _phantoms(model: pin.Model, B: Matrix) -> list[tuple[pin.Model, pin.Data]] | None:

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -54,7 +53,6 @@ from .._types import Matrix, Vector
 from ..model import ManipulatorModel
 from . import ekf
 from .base import MISSING, REJECTED, USED, ForceEstimate, Measurement
-from .ekf import kalman_bucy
 
 DISCRETISATIONS = ("kalman-bucy", "cd-ekf", "discrete")
 
@@ -95,21 +93,19 @@ class ExtendedActiveObserver:
     model : the observer's model of the arm (its own, possibly wrong, ``θ`` is a state).
     settings : `EaobSettings`.
     force_sign : +1 on the master (estimates ``f_h``), −1 on the slave (estimates ``f_e``).
-    kernels : the filter arithmetic (default `observers.ekf`; see ``__init__``).
+
+    `step` is written in four filter operations, `_predict`, `_absorb`, `_nis` and `_correct`
+    (the `observers.ekf` functions on this model); a compiled twin overrides those alone
+    (`teleobs.fast.arm.ArmEaob`).
     """
 
-    def __init__(self, model: ManipulatorModel, settings: EaobSettings, force_sign: float,
-                 kernels: Any = None):
+    def __init__(self, model: ManipulatorModel, settings: EaobSettings, force_sign: float):
         if settings.discretisation not in DISCRETISATIONS:
             raise ValueError(f"unknown EAOB discretisation {settings.discretisation!r}; "
                              f"choose one of {', '.join(DISCRETISATIONS)}")
         self.model = model
         self.settings = settings
         self.force_sign = float(force_sign)
-        # the filter arithmetic: `observers.ekf` (the reference) or a module with the same
-        # `propagate`, `correct`, `nis` (`teleobs.fast.ekf`, compiled)
-        ek = kernels or ekf
-        self._propagate, self._correct, self._nis = ek.propagate, ek.correct, ek.nis
         n, m, p = model.nq, model.n_task, model.n_theta
         self.n, self.m, self.p = n, m, p
         self.nx = 2 * n + m + p
@@ -167,34 +163,53 @@ class ExtendedActiveObserver:
         x, P = state.x, state.P
         dt = meas.t - state.t
         tau, y = meas.tau, meas.q
-
-        def dj(xx: Vector) -> tuple[Vector, Matrix]:
-            return self.drift_and_jacobian(xx, tau)
-
         sample = USED if np.isfinite(y).all() else MISSING
         if st.discretisation == "kalman-bucy":
-            R_gate = st.R / dt if dt > 0.0 else None
-            if (sample == USED and R_gate is not None and st.gate < math.inf
-                    and self._nis(x, P, y, self.H, R_gate) > st.gate):
+            if (sample == USED and dt > 0.0 and st.gate < math.inf
+                    and self._nis(x, P, y, st.R / dt) > st.gate):
                 sample = REJECTED
             # a continuous filter absorbs a sample only over time: none at the first sample
             if dt > 0.0:
                 if sample == USED:
-                    x, P = kalman_bucy(x, P, dj, st.Q, self.H, self.R_inv, y, dt, st.substeps)
+                    x, P = self._absorb(x, P, tau, y, dt)
                 else:
-                    x, P = self._propagate(x, P, dj, st.Q, dt, st.substeps)
+                    x, P = self._predict(x, P, tau, st.Q, dt)
         else:
             if dt > 0.0:
                 Q = st.Q if st.discretisation == "cd-ekf" else self._zero_Q
-                x, P = self._propagate(x, P, dj, Q, dt, st.substeps)
+                x, P = self._predict(x, P, tau, Q, dt)
                 if st.discretisation == "discrete":
                     P = P + st.Q
             if (sample == USED and st.gate < math.inf
-                    and self._nis(x, P, y, self.H, self.R_d) > st.gate):
+                    and self._nis(x, P, y, self.R_d) > st.gate):
                 sample = REJECTED
             if sample == USED:
-                x, P, _ = self._correct(x, P, y, self.H, self.R_d)
+                x, P = self._correct(x, P, y)
         return EaobState(meas.t, x, P), self.estimate(x, tau, sample)
+
+    # -- the four filter operations of `step` ------------------------------------------------
+
+    def _predict(self, x: Vector, P: Matrix, tau: Vector, Q: Matrix, dt: float
+                 ) -> tuple[Vector, Matrix]:
+        """`ekf.propagate` over ``dt`` under ``tau`` (``Q`` an intensity; zero: ``Φ P Φᵀ``)."""
+        return ekf.propagate(x, P, lambda xx: self.drift_and_jacobian(xx, tau), Q, dt,
+                             self.settings.substeps)
+
+    def _absorb(self, x: Vector, P: Matrix, tau: Vector, y: Vector, dt: float
+                ) -> tuple[Vector, Matrix]:
+        """`ekf.kalman_bucy` over ``dt`` with ``y`` held (18a)-(18b)."""
+        st = self.settings
+        return ekf.kalman_bucy(x, P, lambda xx: self.drift_and_jacobian(xx, tau), st.Q, self.H,
+                               self.R_inv, y, dt, st.substeps)
+
+    def _nis(self, x: Vector, P: Matrix, y: Vector, R: Matrix) -> float:
+        """`ekf.nis` of ``y`` against ``x`` with measurement covariance ``R``."""
+        return ekf.nis(x, P, y, self.H, R)
+
+    def _correct(self, x: Vector, P: Matrix, y: Vector) -> tuple[Vector, Matrix]:
+        """`ekf.correct` with ``y`` and ``R_d``."""
+        x, P, _ = ekf.correct(x, P, y, self.H, self.R_d)
+        return x, P
 
     def estimate(self, x: Vector, tau: Vector, sample: int = USED) -> ForceEstimate:
         """The named estimate of state ``x``; ``a`` is the model acceleration under ``tau``;

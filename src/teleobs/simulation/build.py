@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from scipy.special import chdtri
@@ -32,12 +31,17 @@ def as_matrix(value: tuple) -> np.ndarray:
     return np.diag(arr) if arr.ndim == 1 else arr
 
 
+def closed_form(sc: Scenario) -> bool:
+    """Whether `build_model` gives the closed-form `Planar2R` (else a `PinocchioArm`)."""
+    return sc.robot.kind == "planar2r" and sc.model.backend == "closed-form"
+
+
 def build_model(sc: Scenario) -> ManipulatorModel:
     """The arm's description (shared by plants, observers and controllers): the closed-form
     `Planar2R`, or a `PinocchioArm` (a URDF robot, or the paper's arm with
     ``model.backend = "pinocchio"``)."""
     r = sc.robot
-    if r.kind == "planar2r" and sc.model.backend == "closed-form":
+    if closed_form(sc):
         return Planar2R(link_lengths=tuple(r.link_lengths),  # type: ignore[arg-type]
                         gravity_vector=tuple(r.gravity))  # type: ignore[arg-type]
     from ..model.pinocchio_arm import PinocchioArm, payload_parameters, planar_point_masses
@@ -83,9 +87,9 @@ def build_sensor(sc: Scenario) -> PositionSensor:
 
 
 def build_observer(sc: Scenario, model: ManipulatorModel, side: str,
-                   kernels: Any = None) -> ForceObserver:
-    """The observer of one side (``"master"`` or ``"slave"``) as the scenario says;
-    ``kernels``: the EAOB's filter arithmetic (default: the readable `observers.ekf`)."""
+                   eaob: type[ExtendedActiveObserver] = ExtendedActiveObserver) -> ForceObserver:
+    """The observer of one side (``"master"`` or ``"slave"``) as the scenario says; ``eaob``:
+    the EAOB class (the readable one, or its compiled twin `teleobs.fast.arm.ArmEaob`)."""
     sign = MASTER if side == "master" else SLAVE
     theta0 = sc.model.theta_scale * np.array(sc.robot.theta)
     if sc.observer == "eaob":
@@ -95,7 +99,7 @@ def build_observer(sc: Scenario, model: ManipulatorModel, side: str,
                                 discretisation=sc.eaob.discretisation,
                                 substeps=sc.eaob.substeps,
                                 gate=gate_threshold(sc.eaob.gate, model.nq))
-        return ExtendedActiveObserver(model, settings, sign, kernels)
+        return eaob(model, settings, sign)
     cfg = getattr(sc.nicosia, side)
     nsettings = NicosiaSettings(K1=as_matrix(cfg.K1), K2=as_matrix(cfg.K2), theta=theta0,
                                 dt=sc.dt, substeps=sc.nicosia.substeps,
@@ -104,8 +108,9 @@ def build_observer(sc: Scenario, model: ManipulatorModel, side: str,
     return NicosiaObserver(model, nsettings, sign)
 
 
-def build(sc: Scenario, kernels: Any = None) -> TeleopSystem:
-    """Every component of the teleoperator described by ``sc`` (``kernels`` as for
+def build(sc: Scenario, eaob: type[ExtendedActiveObserver] = ExtendedActiveObserver
+          ) -> TeleopSystem:
+    """Every component of the teleoperator described by ``sc`` (``eaob`` as for
     `build_observer`)."""
     model = build_model(sc)
     operator = FilteredStep(np.array(sc.operator.amplitude), sc.operator.bandwidth)
@@ -119,8 +124,8 @@ def build(sc: Scenario, kernels: Any = None) -> TeleopSystem:
                            sc.plant.substeps),
         sensor_m=sensor,
         sensor_s=sensor,
-        observer_m=build_observer(sc, model, "master", kernels),
-        observer_s=build_observer(sc, model, "slave", kernels),
+        observer_m=build_observer(sc, model, "master", eaob),
+        observer_s=build_observer(sc, model, "slave", eaob),
         channel_ms=CHANNELS["ideal"](),
         channel_sm=CHANNELS["ideal"](),
         controller_m=MasterForceController(

@@ -7,10 +7,11 @@ import math
 
 import numpy as np
 
+from ..observers import ExtendedActiveObserver
 from ..observers.base import REJECTED
 from ..scenarios import Scenario, dump_scenario
 from ..scenarios.config import LimitsConfig
-from .build import build
+from .build import build, closed_form
 from .system import StepRecord, TeleopSystem, init, step
 from .trajectory import SIGNALS, Trajectory
 
@@ -139,8 +140,7 @@ ENGINES = ("fast", "reference")
 
 def compiled(sc: Scenario) -> bool:
     """Whether the compiled engine covers ``sc`` (the paper's arm, closed form, a spring)."""
-    return (sc.robot.kind == "planar2r" and sc.model.backend == "closed-form"
-            and sc.environment.kind == "spring")
+    return closed_form(sc) and sc.environment.kind == "spring"
 
 
 def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None = None,
@@ -153,9 +153,9 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
     holds the samples before it, the time and the reason.
 
     ``engine="fast"`` runs the compiled twin (`teleobs.fast`) of the loop below where it
-    exists (`compiled`: the closed-form 2-DOF arm and a spring); other scenarios, URDF robots
-    among them, run the readable loop with the EAOB's matrix arithmetic compiled
-    (`teleobs.fast.ekf`);
+    exists (`compiled`: the closed-form 2-DOF arm and a spring); other scenarios run the
+    readable loop, and on a Pinocchio arm (URDF robots) with the EAOB's filter operations
+    compiled (`teleobs.fast.arm.ArmEaob`);
     ``"reference"`` runs this readable loop, as does any call given its own ``system`` (custom
     components are not compiled). Both give the same trajectory to round-off.
     """
@@ -172,12 +172,12 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
             return simulate(sc, system=system, engine="reference")
         return _finish(sc, arrays, status, t_div, reason, covariance)
     if system is None:
-        # not covered by the compiled loop: the readable loop, with compiled filter arithmetic
-        # under engine="fast"
-        kernels = None
-        if engine == "fast":
-            from ..fast import ekf as kernels
-        system = build(sc, kernels)
+        # not covered by the compiled loop: the readable loop, with the EAOB's filter
+        # operations compiled for Pinocchio arms under engine="fast"
+        eaob = ExtendedActiveObserver
+        if engine == "fast" and not closed_form(sc):
+            from ..fast.arm import ArmEaob as eaob
+        system = build(sc, eaob)
     rng, fault_rng = generators(sc.seed)
     n_steps = int(math.floor(sc.duration / sc.dt + 1e-9)) + 1
     state = init(system)
