@@ -27,7 +27,8 @@ from numba import njit
 
 from .._types import Matrix, Vector
 from ..model.arm_kernels import acceleration_rows, applied_torque
-from ..observers import ExtendedActiveObserver
+from ..model.pinocchio_arm import PinocchioArm
+from ..observers import EaobSettings, ExtendedActiveObserver
 from .loop import _symmetrise
 
 
@@ -91,18 +92,18 @@ def _stage(x, P, xsb, Psb, kx, kp, stage, c, ddq, minv_upper, ddq_dq, ddq_dv, J6
 
 
 @njit(cache=True)
-def _finish(x, P, kx, kp, h):
-    """The RK4 combination of the four stages (``kx`` (4, n), ``kp`` (4, n, n))."""
+def _finish(x, P, kx, kp, h, xn, Pn, symmetrise):
+    """The RK4 combination of the four stages (``kx`` (4, n), ``kp`` (4, n, n)) into
+    ``(xn, Pn)``, then ``Pn ← (Pn + Pnᵀ) / 2`` if ``symmetrise`` (after the last substep)."""
     n = x.size
     w = h / 6.0
-    xn = np.empty(n)
-    Pn = np.empty((n, n))
     for i in range(n):
         xn[i] = x[i] + w * (kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i])
         for k in range(n):
             Pn[i, k] = P[i, k] + w * (kp[0, i, k] + 2.0 * kp[1, i, k] + 2.0 * kp[2, i, k]
                                       + kp[3, i, k])
-    return xn, Pn
+    if symmetrise:
+        _symmetrise(Pn)
 
 
 @njit(cache=True)
@@ -195,7 +196,20 @@ _STAGE_C = (0.5, 0.5, 1.0, 0.0)  # the next stage's point: x + (c h) k
 
 class ArmEaob(ExtendedActiveObserver):
     """`ExtendedActiveObserver` on a `PinocchioArm`, its filter operations compiled (module
-    docstring). Same constructor; the model must be a `PinocchioArm`."""
+    docstring). Same constructor; the model must be a `PinocchioArm`. Like the arm's
+    Pinocchio data, which it shares, one observer is not for concurrent use."""
+
+    def __init__(self, model: PinocchioArm, settings: EaobSettings, force_sign: float):
+        if not isinstance(model, PinocchioArm):
+            raise TypeError(f"ArmEaob needs a PinocchioArm, got {type(model).__name__}")
+        super().__init__(model, settings, force_sign)
+        data = model.data
+        # Pinocchio's outputs: views of its data, which its algorithms overwrite in place
+        self._aba_out = (data.ddq, data.Minv, data.ddq_dq, data.ddq_dv)
+        # scratch of `_rk4`, written before it is read and never returned
+        n, nx = self.n, self.nx
+        self._kx, self._kp = np.empty((4, nx)), np.empty((4, nx, nx))
+        self._xsb, self._Psb, self._tau_f = np.empty(nx), np.empty((nx, nx)), np.empty(n)
 
     def _rk4(self, x: Vector, P: Matrix, tau: Vector, Q: Matrix, dt: float,
              y: Vector | None) -> tuple[Vector, Matrix]:
@@ -208,31 +222,27 @@ class ArmEaob(ExtendedActiveObserver):
         tau = np.ascontiguousarray(tau, dtype=float)
         kb = y is not None
         yy = np.ascontiguousarray(y, dtype=float) if kb else tau
-        fid, axes, sign = arm.frame_id, arm.axes_index, self.force_sign
-        kx = np.empty((4, nx))
-        kp = np.empty((4, nx, nx))
-        xsb = np.empty(nx)
-        Psb = np.empty((nx, nx))
-        tau_f = np.empty(n)
-        # Pinocchio's outputs, as views that its algorithms overwrite in place (fetched once:
-        # each fetch makes a new numpy wrapper)
-        data = arm.pinocchio_model(x[2 * n + m:])[1]
-        ddq, minv, ddq_dq, ddq_dv = data.ddq, data.Minv, data.ddq_dq, data.ddq_dv
-        for _ in range(substeps):
+        fid, axes, sign, R_inv = arm.frame_id, arm.axes_index, self.force_sign, self.R_inv
+        ddq, minv, ddq_dq, ddq_dv = self._aba_out
+        kx, kp, xsb, Psb, tau_f = self._kx, self._kp, self._xsb, self._Psb, self._tau_f
+        # θ's drift is zero, so a prediction sets the inertias once; the Kalman–Bucy gain
+        # moves θ, so that form sets them at every stage
+        model, data = arm.pinocchio_model(x[2 * n + m:])
+        for sub in range(substeps):
             xs = x
             for stage in range(4):
                 q, v = xs[:n], xs[n:2 * n]
-                # the inertias of this point's θ (a no-op while θ is unchanged, as it is in a
-                # prediction: its drift is zero; the Kalman–Bucy gain moves it)
-                model, data = arm.pinocchio_model(xs[2 * n + m:])
+                if kb:
+                    model, data = arm.pinocchio_model(xs[2 * n + m:])
                 J6 = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
                 applied_torque(tau, J6, xs[2 * n:2 * n + m], axes, sign, tau_f)
                 pin.computeABADerivatives(model, data, q, v, tau_f)
                 _stage(x, P, xsb, Psb, kx, kp, stage, _STAGE_C[stage] * h, ddq, minv, ddq_dq,
-                       ddq_dv, J6, arm.regressor(q, v, ddq), sign, axes, Q, kb, self.R_inv, yy)
+                       ddq_dv, J6, arm.regressor(q, v, ddq), sign, axes, Q, kb, R_inv, yy)
                 xs = xsb
-            x, P = _finish(x, P, kx, kp, h)
-        _symmetrise(P)
+            xn, Pn = np.empty(nx), np.empty((nx, nx))
+            _finish(x, P, kx, kp, h, xn, Pn, sub == substeps - 1)
+            x, P = xn, Pn
         return x, P
 
     def _predict(self, x: Vector, P: Matrix, tau: Vector, Q: Matrix, dt: float

@@ -227,7 +227,7 @@ class PinocchioArm:
         """``a`` by ABA at ``τ + s Jᵀ f``."""
         self._set(theta)
         tau_f = self._applied(tau, self._frame_jacobian(q), np.asarray(f, dtype=float), sign)
-        return pin.aba(self.model, self.data, q, v, tau_f).copy()
+        return pin.aba(self.model, self.data, q, v, tau_f)  # a new array
 
     def _applied(self, tau: Vector, J6: Matrix, f: Vector, sign: float) -> Vector:
         # τ + s Jᵀ f

@@ -22,8 +22,7 @@ def check_health(rec: StepRecord, limits: LimitsConfig,
     the covariance and the sustained innovation test are `Health`'s). ``positive_theta``: θ̂
     must stay > 0 (the paper's inertial parameters; not a payload mass, which starts at 0)."""
     for name in SIGNALS:
-        value = getattr(rec, name)
-        if not np.all(np.isfinite(value)):
+        if not np.isfinite(getattr(rec, name)).all():
             return f"non-finite {name}"
     speed = max(np.abs(rec.v_m).max(), np.abs(rec.v_s).max(),
                 np.abs(rec.v_m_hat).max(), np.abs(rec.v_s_hat).max())
