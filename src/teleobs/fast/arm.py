@@ -13,8 +13,8 @@ derivative with ``F``'s structure used instead of stored::
 
 and the next stage's point. The readable observer builds ``F`` and calls `observers.ekf`;
 ``tests/simulation/test_robots.py`` holds whole Panda runs of the two within 1e-9 in every
-discretisation. Why: a 7-joint step took 250-390 µs through numpy and ~100 µs this way
-(``teleobs bench``, ``eaob_step_us_panda``).
+discretisation. Why: the Panda's step takes 102–170 µs this way and about twice that through
+numpy (``teleobs bench``: ``eaob_step_us_panda`` and its peer, eight runs).
 """
 
 from __future__ import annotations
