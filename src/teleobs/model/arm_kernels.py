@@ -28,15 +28,6 @@ def applied_torque(tau, J6, f, axes, sign, out):
 
 
 @njit(cache=True)
-def task_jacobian(J6, axes):
-    """``J = J6[axes]`` (m, n)."""
-    out = np.empty((axes.size, J6.shape[1]))
-    for c in range(axes.size):
-        out[c] = J6[axes[c]]
-    return out
-
-
-@njit(cache=True)
 def acceleration_rows(minv_upper, ddq_dq, ddq_dv, J6, YB, f, sign, axes, out):
     """``out = [∂a/∂q | ∂a/∂v | ∂a/∂f | ∂a/∂θ]`` (n, 2n + m + p) of ``a = FD(q, v, τ + s Jᵀ f, θ)``
     from Pinocchio's ABA derivatives (``minv_upper``: ``M⁻¹``, upper triangle filled) and
@@ -83,4 +74,4 @@ def acceleration_rows(minv_upper, ddq_dq, ddq_dv, J6, YB, f, sign, axes, out):
             out[i, 2 * n + m + c] = -s
 
 
-__all__ = ["acceleration_rows", "applied_torque", "task_jacobian"]
+__all__ = ["acceleration_rows", "applied_torque"]

@@ -150,20 +150,19 @@ def robot_figure(eaob: Trajectory, nicosia: Trajectory, preset: str, mass: float
     m = eaob.f_e.shape[1]
     fig, axes = plt.subplots(3, m, figsize=(4.5 * m, 9.0), constrained_layout=True,
                              squeeze=False)
+    # (row, signal, title, unit, label suffix) of the two rows that compare the observers
+    rows = ((0, "f_e_hat", "contact force", "N", " f̂_e"),
+            (1, "z_s", "slave end effector Z_s", "m", ""))
     for c in range(m):
-        ax = axes[0, c]
-        ax.plot(eaob.t, eaob.f_e[:, c], color="0.2", lw=1.4, label="true f_e (EAOB run)")
-        for traj, colour, label in ((nicosia, "tab:orange", "Nicosia f̂_e"),
-                                    (eaob, "tab:blue", "EAOB f̂_e")):
-            ax.plot(traj.t, traj.f_e_hat[:, c], color=colour, lw=0.8, label=label)
-        ax.set_title(f"contact force, axis {c + 1}", fontsize=9, loc="left")
-        ax.set_ylabel("N", fontsize=8)
-        ax = axes[1, c]
-        for traj, colour, label in ((nicosia, "tab:orange", "Nicosia"),
-                                    (eaob, "tab:blue", "EAOB")):
-            ax.plot(traj.t, traj.z_s[:, c], color=colour, lw=0.8, label=label)
-        ax.set_title(f"slave end effector Z_s, axis {c + 1}", fontsize=9, loc="left")
-        ax.set_ylabel("m", fontsize=8)
+        axes[0, c].plot(eaob.t, eaob.f_e[:, c], color="0.2", lw=1.4, label="true f_e (EAOB run)")
+        for row, signal, title, unit, suffix in rows:
+            ax = axes[row, c]
+            for traj, colour, name in ((nicosia, "tab:orange", "Nicosia"),
+                                       (eaob, "tab:blue", "EAOB")):
+                ax.plot(traj.t, getattr(traj, signal)[:, c], color=colour, lw=0.8,
+                        label=name + suffix)
+            ax.set_title(f"{title}, axis {c + 1}", fontsize=9, loc="left")
+            ax.set_ylabel(unit, fontsize=8)
         ax = axes[2, c]
         if c == 0:
             ax.plot(eaob.t, eaob.theta_s_hat[:, 0], color="tab:blue", lw=0.8,
