@@ -31,8 +31,8 @@ def test_keys_prints_every_key(capsys):
 def test_run_writes_the_three_files(tmp_path, capsys):
     out = tmp_path / "x"
     assert main(["run", "paper/nominal", "--observer", "eaob", "--out", str(out), *SHORT]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "scenario.toml",
-                                                     "trajectory.npz"]
+    assert sorted(p.name for p in out.iterdir()) == [".teleobs-run", "metrics.json",
+                                                     "scenario.toml", "trajectory.npz"]
     m = json.loads((out / "metrics.json").read_text())
     # 50 ms in, the slave still feels (5, -5) N against an operator force near 0
     assert m["status"] == "unsettled" and "f_h - f_e^" in m["reason"]
@@ -84,8 +84,9 @@ def test_existing_output_directory_is_not_overwritten(tmp_path, capsys):
     assert main(["run", "paper/nominal", "--out", str(out), *SHORT]) == 2
     assert "already exists" in capsys.readouterr().err
     assert (out / "keep.txt").read_text() == "mine"
-    assert main(["run", "paper/nominal", "--out", str(out), "--force", *SHORT]) == 0
-    assert not (out / "keep.txt").exists()
+    assert main(["run", "paper/nominal", "--out", str(out), "--force", *SHORT]) == 2
+    assert "not written by teleobs" in capsys.readouterr().err  # --force replaces only teleobs's
+    assert (out / "keep.txt").read_text() == "mine"
 
 
 def test_diverged_run_exits_0_with_status(tmp_path):

@@ -86,10 +86,13 @@ def test_interrupted_sweep_resumes_to_the_same_tables(tmp_path, capsys):
 
 
 def test_force_discards_an_interrupted_sweep(tmp_path, capsys):
+    from teleobs._files import write_marker
+
     out = tmp_path / "s"
     staging = partial_dir(out)
     (staging / "runs").mkdir(parents=True)
     (staging / "definition.json").write_text("{}")
+    write_marker(staging, "sweep-partial", "teleobs sweep ...")  # teleobs's, so --force may
     args = ["sweep", "paper/nominal", "--seeds", "2", "--set", "duration=0.05", "--jobs", "1",
             "--out", str(out)]
     assert main(args) == 2

@@ -105,6 +105,12 @@ def valid_changes(draw):
         changes["model.theta_scale"] = draw(st.floats(1e-3, 10.0))
     if changes.get("sensor.outlier_probability", 0) > 0:
         changes["sensor.noise_variance"] = 1e-5
+    for key in ("robot.payload_offset", "environment.normal"):  # urdf or wall only
+        changes.pop(key, None)
+    if "limits.settle_window" in changes:  # must fit in the 1 s run
+        changes["limits.settle_window"] = draw(st.floats(1e-3, 1.0))
+    if "limits.max_samples" in changes:  # must allow its 1001 samples
+        changes["limits.max_samples"] = draw(st.integers(1001, 10**9))
     changes["duration"], changes["dt"] = 1.0, 1e-3
     return changes
 

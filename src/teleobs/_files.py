@@ -1,16 +1,48 @@
-"""Output files: a directory appears complete or not at all; CSV from rows of dicts."""
+"""Output files and directories: teleobs deletes only what it wrote, and a result appears
+complete or not at all.
+
+`prepare_output` does everything that can fail about a location before any work starts: it
+checks the path, creates the missing parents and a temporary directory beside the output
+(`.NAME.teleobs-tmp-PID-XXXX`, holding the marker `.teleobs-run`), and removes the temporary
+directories that earlier teleobs processes, since ended, left there. At the end the temporary
+directory is renamed into place in one move that fails, rather than replaces, when something
+appeared at the output meanwhile (the result is then kept beside it, under a name the error
+reports). ``--force`` replaces only a directory that holds teleobs's marker, and deletes the old
+one only once the new one is in place. A failure or an interruption removes the temporary
+directory and the parents teleobs created.
+"""
 
 from __future__ import annotations
 
 import csv
+import ctypes
+import errno
 import io
+import json
 import os
+import re
 import shutil
+import stat
+import sys
 import tempfile
-from collections.abc import Iterator
+import threading
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from types import TracebackType
 from typing import Any
+
+#: the file that marks a directory as written by teleobs (JSON: kind, command, version, time)
+MARKER = ".teleobs-run"
+#: what --force may replace (an interrupted sweep's DIR.partial is "sweep-partial")
+OUTPUT_KINDS = ("run", "sweep", "reproduce")
+KINDS = (*OUTPUT_KINDS, "sweep-partial")
+#: places no output goes, whatever --force says (checked on the resolved path)
+SYSTEM_DIRS = ("/bin", "/boot", "/dev", "/etc", "/lib", "/lib32", "/lib64", "/libx32", "/proc",
+               "/run", "/sbin", "/sys", "/usr", "/var/lock", "/var/run")
+_TMP_NAME = re.compile(r"^\..*\.teleobs-tmp-(\d+)-[A-Za-z0-9_]+$")
+_MARKER_MAX_BYTES = 65536
 
 
 class OutputError(ValueError):
@@ -21,32 +53,578 @@ class Interrupted(KeyboardInterrupt):
     """An interruption (Ctrl-C, SIGTERM) with a message saying what was kept."""
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Write ``path`` through a temporary file and a rename: never half a file."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+def where(flag: str, raw: str | os.PathLike[str]) -> str:
+    """``--out = 'runs/x'``: how a message names the location the user gave."""
+    return f"{flag} = {os.fspath(raw)!r}"
+
+
+def why(exc: OSError) -> str:
+    """The reason of an OSError without its file name (the message names the place)."""
+    return exc.strerror or str(exc) or type(exc).__name__
+
+
+# -- checking a path ------------------------------------------------------------------------
+
+
+def check_path(raw: str | os.PathLike[str], flag: str = "--out", want_dir: bool = True) -> Path:
+    """The resolved location of ``raw``, or `OutputError` (one line) when teleobs must not
+    write there. The final component is never a symbolic link, so the result is a real path."""
+    text = os.fspath(raw)
+    here = where(flag, text)
+    if text == "":
+        raise OutputError(f"{here}: is empty; name the output")
+    if "\0" in text:
+        raise OutputError(f"{here}: contains a NUL character")
+    if text.strip("/") == "":
+        raise OutputError(f"{here}: is the root directory")
+    stripped = text.rstrip("/")
+    last = stripped.rsplit("/", 1)[-1]
+    if last in (".", ".."):
+        raise OutputError(f"{here}: ends in {last!r}; name the output itself, "
+                          "not a directory it would be in")
+    if os.path.islink(stripped):
+        raise OutputError(f"{here}: is a symbolic link; teleobs writes only to a real path")
+    real = Path(os.path.realpath(stripped))
+    lexical = Path(os.path.realpath(os.path.normpath(os.path.abspath(stripped))))
+    if real != lexical:
+        # `link/..` means the link target's parent to the system, the link's to a reader
+        raise OutputError(f"{here}: '..' after a symbolic link leads to {str(real)!r}, not to "
+                          f"{str(lexical)!r} as it reads; give the path without '..'")
+    _refuse_special(real, here)
+    _refuse_non_directories(real, here, want_dir)
+    return real
+
+
+def _refuse_special(real: Path, here: str) -> None:
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if real == cwd:
+        raise OutputError(f"{here}: is the working directory")
+    if real in cwd.parents:
+        raise OutputError(f"{here}: contains the working directory")
+    for system in SYSTEM_DIRS:
+        if real == Path(system) or Path(system) in real.parents:
+            raise OutputError(f"{here}: is under the system directory {system}")
+
+
+def _refuse_non_directories(real: Path, here: str, want_dir: bool) -> None:
+    parent = _first_existing(real.parent)
+    if not parent.is_dir():
+        raise OutputError(f"{here}: {str(parent)!r} is not a directory")
+    try:
+        st = os.lstat(real)
+    except FileNotFoundError:
+        st = None
+    if st is not None and want_dir and not stat.S_ISDIR(st.st_mode):
+        raise OutputError(f"{here}: exists and is not a directory")
+    if st is not None and not want_dir and not stat.S_ISREG(st.st_mode):
+        raise OutputError(f"{here}: exists and is not a regular file")
+
+
+def _first_existing(path: Path) -> Path:
+    while not os.path.lexists(path) and path != path.parent:
+        path = path.parent
+    return path
+
+
+def _make_parents(parent: Path, here: str) -> list[Path]:
+    """Create the missing directories down to ``parent``; the ones this call created."""
+    missing = []
+    while not os.path.lexists(parent):
+        missing.append(parent)
+        parent = parent.parent
+    created = []
+    for d in reversed(missing):
+        try:
+            os.mkdir(d)
+            created.append(d)
+        except FileExistsError:
+            continue  # made meanwhile by someone else: not ours to remove
+        except OSError as exc:
+            _remove_empty(created)
+            raise OutputError(f"{here}: cannot create {str(d)!r}: {why(exc)}") from None
+    return created
+
+
+def _remove_empty(created: list[Path]) -> None:
+    for d in reversed(created):
+        try:
+            os.rmdir(d)
+        except OSError:
+            return  # not empty any more (or gone): leave it and everything above it
+
+
+# -- markers and stale temporaries ----------------------------------------------------------
+
+
+def write_marker(d: Path, kind: str, command: str) -> None:
+    """Mark ``d`` as written by teleobs (``--force`` replaces only marked directories)."""
+    from . import __version__
+
+    text = json.dumps({"teleobs": __version__, "kind": kind, "command": command,
+                       "pid": os.getpid(), "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")},
+                      indent=2)
+    write_atomically(d / MARKER, text + "\n")
+
+
+def read_marker(d: Path) -> dict[str, Any] | None:
+    """The marker of a directory teleobs wrote, or None (no marker, or not one of teleobs's)."""
+    path = d / MARKER
+    try:
+        st = os.lstat(path)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > _MARKER_MAX_BYTES:
+            return None
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("kind") not in KINDS:
+        return None
+    return data
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (a zombie counts as ended)."""
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    except OverflowError:
+        return False  # no process has such a number
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except (OSError, IndexError):
+        return True
+
+
+def clean_stale(parent: Path) -> list[Path]:
+    """Remove, and report on stderr, the temporaries in ``parent`` that a teleobs process left
+    when it was killed (its PID is no longer running); the removed paths."""
+    removed = []
+    try:
+        entries = list(os.scandir(parent))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _TMP_NAME.match(entry.name)
+        if m is None or pid_alive(int(m.group(1))):
+            continue
+        path = Path(entry.path)
+        try:
+            if not _is_teleobs_temporary(path):
+                continue
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(path)
+            else:
+                os.unlink(path)
+        except OSError:
+            continue  # cannot remove it: not worth failing the command over
+        removed.append(path)
+        print(f"teleobs: removed {str(path)!r}, left by teleobs process {m.group(1)}, which "
+              "ended without finishing", file=sys.stderr)
+    return removed
+
+
+def _is_teleobs_temporary(path: Path) -> bool:
+    """A directory with teleobs's marker (or still empty), or a regular file."""
+    st = os.lstat(path)
+    if stat.S_ISREG(st.st_mode):
+        return True
+    if not stat.S_ISDIR(st.st_mode):
+        return False
+    return read_marker(path) is not None or not any(os.scandir(path))
+
+
+def _temporary_prefix(real: Path) -> str:
+    # the name is cut so that the prefix and mkdtemp's suffix stay within NAME_MAX
+    return f".{real.name[:100]}.teleobs-tmp-{os.getpid()}-"
+
+
+# -- renames that never replace -------------------------------------------------------------
+
+_AT_FDCWD = -100
+_RENAME_NOREPLACE = 1
+_RENAME_EXCHANGE = 2
+
+
+def _renameat2() -> Any:
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+_RENAMEAT2 = _renameat2() if sys.platform.startswith("linux") else None
+
+
+def _kernel_rename(src: Path, dst: Path, flags: int) -> bool:
+    """``renameat2(src, dst, flags)``; False where the system or file system lacks it."""
+    if _RENAMEAT2 is None:
+        return False
+    if _RENAMEAT2(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), flags) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    if code in (errno.EEXIST, errno.ENOTEMPTY):
+        raise FileExistsError(code, os.strerror(code), os.fspath(dst))
+    raise OSError(code, os.strerror(code), os.fspath(src))
+
+
+def rename_noreplace(src: Path, dst: Path) -> None:
+    """Move ``src`` to ``dst`` in one step; `FileExistsError` if ``dst`` exists (even empty)."""
+    if _kernel_rename(src, dst, _RENAME_NOREPLACE):
+        return
+    # portable: reserve dst with mkdir (atomic), then rename onto the empty reservation,
+    # which rename refuses (ENOTEMPTY) if someone has put something in it meanwhile
+    os.mkdir(dst)
+    try:
+        os.rename(src, dst)
+    except OSError as exc:
+        if exc.errno in (errno.EEXIST, errno.ENOTEMPTY):
+            raise FileExistsError(exc.errno, os.strerror(exc.errno), os.fspath(dst)) from None
+        os.rmdir(dst)
+        raise
+
+
+def exchange(a: Path, b: Path) -> None:
+    """Swap two existing paths (atomically where renameat2 exists)."""
+    if _kernel_rename(a, b, _RENAME_EXCHANGE):
+        return
+    aside = a.with_name(a.name + ".swap")
+    os.rename(b, aside)
+    try:
+        os.rename(a, b)
+    except OSError:
+        os.rename(aside, b)
+        raise
+    os.rename(aside, a)
+
+
+# -- an output directory --------------------------------------------------------------------
+
+
+class Output:
+    """An output directory being written: checked, its parents and its temporary directory
+    made; `commit` moves the result into place, `discard` removes what was made.
+
+    As a context manager: commits on success, discards on any exception (or interruption).
+    """
+
+    def __init__(self, raw: str | os.PathLike[str], force: bool, kind: str, command: str,
+                 flag: str = "--out"):
+        self.raw, self.flag, self.kind = os.fspath(raw), flag, kind
+        self.where = where(flag, self.raw)
+        self.real = check_path(self.raw, flag)
+        self.replaces = self._replaceable(force)
+        self.created = _make_parents(self.real.parent, self.where)
+        self.result: Path | None = None
+        self._finished = False
+        try:
+            clean_stale(self.real.parent)
+            self.tmp = Path(tempfile.mkdtemp(prefix=_temporary_prefix(self.real),
+                                             dir=self.real.parent))
+        except OSError as exc:
+            _remove_empty(self.created)
+            raise OutputError(f"{self.where}: cannot write in {str(self.real.parent)!r}: "
+                              f"{why(exc)}") from None
+        try:
+            os.chmod(self.tmp, 0o777 & ~_umask())  # mkdtemp's 0700 is not a normal mode
+            write_marker(self.tmp, kind, command)
+        except BaseException as exc:
+            self.discard()
+            if isinstance(exc, OSError):
+                raise OutputError(f"{self.where}: cannot write in {str(self.real.parent)!r}: "
+                                  f"{why(exc)}") from None
+            raise
+
+    @property
+    def path(self) -> Path:
+        """The output as the user named it."""
+        return Path(self.raw)
+
+    def _replaceable(self, force: bool) -> tuple[int, int] | None:
+        """The identity of an existing output that --force may replace (else None)."""
+        try:
+            st = os.lstat(self.real)
+        except FileNotFoundError:
+            return None
+        if not force:
+            raise OutputError(f"{self.where}: already exists (use --force to replace it)")
+        marker = read_marker(self.real)
+        if marker is None:
+            raise OutputError(f"{self.where}: not written by teleobs (no {MARKER}), so "
+                              "--force does not replace it; remove it yourself")
+        if marker["kind"] not in OUTPUT_KINDS:
+            raise OutputError(f"{self.where}: holds an interrupted sweep's runs, not an "
+                              "output; --force does not replace it")
+        return st.st_dev, st.st_ino
+
+    @contextmanager
+    def writing(self) -> Iterator[Path]:
+        """Write into the temporary directory: an OSError (full disk, file-size limit, ...)
+        becomes one line naming the output."""
+        try:
+            yield self.tmp
+        except OSError as exc:
+            raise OutputError(f"{self.where}: cannot write{self._what(exc)}: {why(exc)}") \
+                from None
+
+    def _what(self, exc: OSError) -> str:
+        if not exc.filename:
+            return ""
+        name = Path(os.fspath(exc.filename))
+        try:
+            return f" {name.relative_to(self.tmp)}"
+        except ValueError:
+            return f" {str(name)!r}"
+
+    def commit(self) -> Path:
+        """Move the result into place; `OutputError` (the result kept under a reported name)
+        when the output appeared or changed while teleobs was running."""
+        if self._finished:
+            return self.result or self.real
+        self._finished = True
+        try:
+            if check_path(self.raw, self.flag) != self.real:
+                raise OutputError(f"{self.where}: now leads somewhere else than when "
+                                  "teleobs started")
+        except OutputError as exc:
+            self._keep(f"{exc} (it changed while teleobs was running)")
+        if self.replaces is not None and os.path.lexists(self.real):
+            self._replace()
+        else:
+            self._move(self.tmp)
+        self.result = self.real
+        return self.real
+
+    def _move(self, src: Path) -> None:
+        try:
+            rename_noreplace(src, self.real)
+        except FileExistsError:
+            self._keep(f"{self.where}: appeared while teleobs was running (another run, or "
+                       "you); it is left as it is")
+        except OSError as exc:
+            self._keep(f"{self.where}: cannot move the result into place: {why(exc)}")
+
+    def _replace(self) -> None:
+        """--force: swap the new result with the old marked directory, then delete the old."""
+        if self._identity(self.real) != self.replaces or read_marker(self.real) is None:
+            self._keep(f"{self.where}: was replaced while teleobs was running; it is left as "
+                       "it is")
+        try:
+            exchange(self.tmp, self.real)
+        except OSError as exc:
+            self._keep(f"{self.where}: cannot move the result into place: {why(exc)}")
+        if self._identity(self.tmp) != self.replaces:  # lost a race: put theirs back
+            exchange(self.tmp, self.real)
+            self._keep(f"{self.where}: was replaced while teleobs was running; it is left as "
+                       "it is")
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    @staticmethod
+    def _identity(path: Path) -> tuple[int, int] | None:
+        try:
+            st = os.lstat(path)
+        except OSError:
+            return None
+        return st.st_dev, st.st_ino
+
+    def _keep(self, message: str) -> None:
+        """Give the finished result a visible name beside the output and raise ``message``."""
+        for i in range(1, 1000):
+            kept = self.tmp.with_name(f"{self.real.name[:200]}.kept-{os.getpid()}"
+                                      + (f"-{i}" if i > 1 else ""))
+            try:
+                rename_noreplace(self.tmp, kept)
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise OutputError(f"{message}; the result could not be kept either: "
+                                  f"{why(exc)}") from None
+            self.result = kept
+            raise OutputError(f"{message}; this result is kept in {str(kept)!r}")
+        raise OutputError(f"{message}; the result could not be kept either")
+
+    def discard(self) -> None:
+        """Remove the temporary directory and the (still empty) parents teleobs created."""
+        self._finished = True
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        _remove_empty(self.created)
+
+    def __enter__(self) -> Output:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if exc is not None:
+            self.discard()
+            return
+        try:
+            self.commit()
+        finally:
+            self.discard()
+
+
+def prepare_output(out: str | os.PathLike[str], force: bool = False, kind: str = "run",
+                   command: str = "", flag: str = "--out") -> Output:
+    """Check ``out`` and make its temporary directory now, before any work (see `Output`)."""
+    return Output(out, force, kind, command, flag)
 
 
 @contextmanager
-def atomic_dir(out: Path, force: bool = False) -> Iterator[Path]:
-    """Yield a temporary directory beside ``out``; on success it replaces ``out`` in one move,
-    on any failure (or interruption) it is removed and ``out`` is left as it was."""
-    if out.exists() and not force:
-        raise OutputError(f"--out {str(out)!r} already exists (use --force to replace it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    # mkdtemp makes it private (0700); the result should have a normal directory's mode
+def atomic_dir(out: str | os.PathLike[str], force: bool = False, kind: str = "run",
+               command: str = "") -> Iterator[Path]:
+    """Yield a temporary directory that becomes ``out`` in one move on success; on any
+    failure (or interruption) it is removed and ``out`` is left as it was."""
+    with prepare_output(out, force, kind, command) as output, output.writing() as tmp:
+        yield tmp
+
+
+def _umask() -> int:
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)
+    return umask
+
+
+# -- one output file ------------------------------------------------------------------------
+
+
+class OutputFile:
+    """A file to be written at the end (e.g. ``bench --json``): checked, its parents made and
+    a temporary file beside it created now; `commit` writes and renames it into place.
+    An existing file is replaced only if ``ours(path)`` says teleobs wrote it."""
+
+    def __init__(self, raw: str | os.PathLike[str], flag: str, ours: Callable[[Path], bool],
+                 what: str):
+        self.raw, self.flag, self.ours, self.what = os.fspath(raw), flag, ours, what
+        self.where = where(flag, self.raw)
+        self.real = check_path(self.raw, flag, want_dir=False)
+        if os.path.lexists(self.real) and not ours(self.real):
+            raise OutputError(f"{self.where}: exists and is not {what}, so teleobs does not "
+                              "overwrite it; remove it or name another file")
+        self.created = _make_parents(self.real.parent, self.where)
+        try:
+            clean_stale(self.real.parent)
+            fd, name = tempfile.mkstemp(prefix=_temporary_prefix(self.real),
+                                        dir=self.real.parent)
+            os.close(fd)
+        except OSError as exc:
+            _remove_empty(self.created)
+            raise OutputError(f"{self.where}: cannot write in {str(self.real.parent)!r}: "
+                              f"{why(exc)}") from None
+        self.tmp = Path(name)
+
+    def commit(self, text: str) -> Path:
+        """Write ``text`` and move it into place (replacing only a file teleobs wrote)."""
+        try:
+            self.tmp.write_text(text, encoding="utf-8")
+            os.chmod(self.tmp, 0o666 & ~_umask())
+        except OSError as exc:
+            self.discard()
+            raise OutputError(f"{self.where}: cannot write: {why(exc)}") from None
+        try:
+            if check_path(self.raw, self.flag, want_dir=False) != self.real or (
+                    os.path.lexists(self.real) and not self.ours(self.real)):
+                raise OutputError(f"{self.where}: changed while teleobs was running")
+            os.replace(self.tmp, self.real)
+        except (OSError, OutputError) as exc:
+            kept = self.tmp.with_name(f"{self.real.name[:200]}.kept-{os.getpid()}")
+            os.replace(self.tmp, kept)
+            reason = why(exc) if isinstance(exc, OSError) else str(exc)
+            raise OutputError(f"{reason}; the result is kept in {str(kept)!r}") from None
+        return self.real
+
+    def discard(self) -> None:
+        """Remove the temporary file and the (still empty) parents teleobs created."""
+        try:
+            os.unlink(self.tmp)
+        except OSError:
+            pass
+        _remove_empty(self.created)
+
+
+# -- standard output ------------------------------------------------------------------------
+
+
+class StdoutError(Exception):
+    """Standard output could not be written (a full device, an I/O error); the `OSError` is
+    its ``__cause__``. A closed pipe stays a `BrokenPipeError`."""
+
+
+class _GuardedStream:
+    """A stream whose write errors are `StdoutError`, so that they are told apart from the
+    OSErrors of anything else."""
+
+    def __init__(self, stream: Any):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(why(exc)) from exc
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(why(exc)) from exc
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+@contextmanager
+def guarded_stdout() -> Iterator[None]:
+    """Inside the block, a failed write to ``sys.stdout`` raises `StdoutError`; the block
+    ends with a flush, so that a full device shows here and not at interpreter exit."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # sys.stdout is shared: only the main thread (the command line) swaps it
+        return
+    stream = sys.stdout
+    sys.stdout = _GuardedStream(stream)  # type: ignore[assignment]
     try:
-        yield tmp
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
+        yield
+        sys.stdout.flush()
+    finally:
+        sys.stdout = stream
+
+
+def silence_stdout() -> None:
+    """Point file descriptor 1 at /dev/null, so that what is still buffered for a stdout that
+    failed does not fail again (with a traceback) at interpreter exit."""
+    try:
+        fd = sys.stdout.fileno()
+    except (OSError, ValueError):
+        return  # not a real file (e.g. captured in tests): nothing will be flushed to it
+    os.dup2(os.open(os.devnull, os.O_WRONLY), fd)
+
+
+# -- small files ----------------------------------------------------------------------------
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Write ``path`` through a temporary file and a rename: never half a file."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(path)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
         raise
 
 
@@ -60,4 +638,6 @@ def to_csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-__all__ = ["Interrupted", "OutputError", "atomic_dir", "to_csv", "write_atomically"]
+__all__ = ["MARKER", "Interrupted", "Output", "OutputError", "OutputFile", "StdoutError",
+           "atomic_dir", "check_path", "clean_stale", "guarded_stdout", "prepare_output",
+           "read_marker", "silence_stdout", "to_csv", "write_atomically", "write_marker"]

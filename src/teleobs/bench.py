@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ._files import OutputFile
 from .fast.loop import eaob_step
 from .scenarios import load_scenario
 from .simulation import simulate
@@ -194,12 +195,32 @@ def table(results: dict[str, Any]) -> str:
     return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
 
 
-def main(json_path: Path | None = None, quick: bool = False) -> int:
-    """Measure, print the table, optionally write the JSON."""
-    results = run(quick)
-    print(table(results))
+def _is_bench_result(path: Path) -> bool:
+    """Whether ``path`` holds figures an earlier ``teleobs bench --json`` wrote (so that
+    writing it again replaces nothing of the user's)."""
+    try:
+        if path.stat().st_size > 1 << 20:
+            return False
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(data, dict) and "eaob_step_us" in data
+
+
+def main(json_path: str | Path | None = None, quick: bool = False) -> int:
+    """Measure, print the table, optionally write the JSON (its path is checked, and a
+    temporary file made beside it, before anything is measured)."""
+    target = None
     if json_path is not None:
-        json_path.write_text(json.dumps(results, indent=2) + "\n")
+        target = OutputFile(json_path, "--json", _is_bench_result, "an earlier bench result")
+    try:
+        results = run(quick)
+        print(table(results))
+        if target is not None:
+            target.commit(json.dumps(results, indent=2) + "\n")
+    finally:
+        if target is not None:
+            target.discard()
     return 0
 
 

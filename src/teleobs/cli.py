@@ -15,14 +15,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import signal
+import shlex
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
-from . import __version__
-from ._files import Interrupted, OutputError, atomic_dir
+from . import __version__, _signals
+from ._files import (
+    Interrupted,
+    Output,
+    OutputError,
+    StdoutError,
+    guarded_stdout,
+    prepare_output,
+    silence_stdout,
+)
 from .metrics import compute_metrics, finite_or_none
 from .observers import OBSERVERS
 from .scenarios import (
@@ -37,8 +44,15 @@ from .simulation import Trajectory, simulate
 from .simulation.runner import ENGINES
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the project's one-line errors (exit 2) instead of usage and error."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="teleobs", description="Sensorless bilateral teleoperation: "
+    p = _Parser(prog="teleobs", description="Sensorless bilateral teleoperation: "
                                 "EAOB and Nicosia observers on the paper's 2-DOF system.")
     p.add_argument("--version", action="version", version=f"teleobs {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -51,7 +65,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                      help="override a scenario key, e.g. --set environment.stiffness=10 or "
                           "--set operator.amplitude=[1.5,1.0]; repeatable")
-    run.add_argument("--out", required=True, type=Path, help="output directory (must not exist, "
+    run.add_argument("--out", required=True, type=str, help="output directory (must not exist, "
                      "unless --force)")
     run.add_argument("--force", action="store_true", help="replace an existing output directory")
     run.add_argument("--engine", choices=ENGINES, default="fast", help="compiled twin (default) "
@@ -62,23 +76,23 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--observer", choices=sorted(OBSERVERS), help="observer on both sides")
     sw.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="override a key; the same key given several times is a grid axis")
-    sw.add_argument("--jobs", type=_positive_int, default=None,
-                    help="worker processes (default: all cores)")
-    sw.add_argument("--out", required=True, type=Path, help="output directory")
+    sw.add_argument("--jobs", type=_jobs, default=None,
+                    help="worker processes (default, and at most: all cores)")
+    sw.add_argument("--out", required=True, type=str, help="output directory")
     sw.add_argument("--force", action="store_true", help="replace an existing output directory "
                     "(and discard an interrupted sweep's DIR.partial)")
     sw.add_argument("--resume", action="store_true", help="finish an interrupted sweep: run only "
                     "what DIR.partial does not hold")
     sw.add_argument("--engine", choices=ENGINES, default="fast", help="as for run")
     be = sub.add_parser("bench", help="speed of the hot path against filterpy, as a table")
-    be.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    be.add_argument("--json", type=str, help="also write the figures to this JSON file")
     be.add_argument("--quick", action="store_true", help="few repetitions (a smoke test)")
     rep = sub.add_parser("reproduce", help="the paper's study: figures, claims, report.html")
-    rep.add_argument("--out", required=True, type=Path, help="output directory")
+    rep.add_argument("--out", required=True, type=str, help="output directory")
     rep.add_argument("--seeds", type=_positive_int, default=10,
                      help="seeds of the noisy presets (default 10)")
-    rep.add_argument("--jobs", type=_positive_int, default=None,
-                     help="worker processes (default: all cores)")
+    rep.add_argument("--jobs", type=_jobs, default=None,
+                     help="worker processes (default, and at most: all cores)")
     rep.add_argument("--duration", type=_positive_float, default=10.0,
                      help="length of each run in s (default 10)")
     rep.add_argument("--force", action="store_true", help="replace an existing output directory")
@@ -93,6 +107,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _jobs(text: str) -> int:
+    from .batch.jobs import available_cores
+
+    value, cores = _positive_int(text), available_cores()
+    if value > cores:
+        raise argparse.ArgumentTypeError(f"{value}: more than the {cores} cores available "
+                                         "(more workers than cores only compete for them)")
     return value
 
 
@@ -128,7 +152,8 @@ def cmd_keys() -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """Validate everything, simulate, then write the output directory in one move."""
+    """Validate everything (the scenario, then the output location), simulate, then write the
+    output directory in one move."""
     overrides: dict[str, Any] = {}
     for text in args.sets:
         key, value = parse_override(text)
@@ -138,21 +163,35 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.seed is not None:
         overrides["seed"] = args.seed
     sc = load_scenario(args.scenario, overrides)
-    out: Path = args.out
-    if out.exists() and not args.force:
-        return _fail(f"--out {str(out)!r} already exists (use --force to replace it)")
-    if out.exists() and not out.is_dir():
-        return _fail(f"--out {str(out)!r} is not a directory")
-    traj = simulate(sc, engine=args.engine)
-    metrics = compute_metrics(traj)
-    _write_atomically(out, traj, dump_scenario(sc), metrics, args.force)
-    _summary(sc.name, traj, metrics, out)
+    with prepare_output(args.out, args.force, "run", _command_line(args)) as output:
+        traj = simulate(sc, engine=args.engine)
+        metrics = compute_metrics(traj)
+        _write_atomically(output, traj, dump_scenario(sc), metrics)
+    _summary(sc.name, traj, metrics, output.path)
     return 0
 
 
-def _write_atomically(out: Path, traj: Trajectory, scenario_toml: str, metrics: dict[str, Any],
-                      force: bool) -> None:
-    with atomic_dir(out, force) as tmp:
+def _command_line(args: argparse.Namespace) -> str:
+    """The command, rebuilt from its parsed arguments, for the marker of what it writes."""
+    parts = ["teleobs", args.command]
+    if getattr(args, "scenario", None) is not None:
+        parts.append(args.scenario)
+    for name, value in vars(args).items():
+        if name in ("command", "scenario") or value is None or value is False:
+            continue
+        flag = "--set" if name == "sets" else f"--{name}"
+        if value is True:
+            parts.append(flag)
+        elif isinstance(value, list):
+            parts += [a for v in value for a in (flag, str(v))]
+        else:
+            parts += [flag, str(value)]
+    return shlex.join(parts)
+
+
+def _write_atomically(output: Output, traj: Trajectory, scenario_toml: str,
+                      metrics: dict[str, Any]) -> None:
+    with output.writing() as tmp:
         traj.save(tmp / "trajectory.npz")
         (tmp / "scenario.toml").write_text(scenario_toml, encoding="utf-8")
         (tmp / "metrics.json").write_text(
@@ -193,6 +232,7 @@ def _summary(name: str, traj: Trajectory, m: dict[str, Any], out: Path) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Seeds × grid of one scenario into ``--out``."""
     from .batch import sweep
+    from .batch.sweep import SweepError
 
     values: dict[str, list[Any]] = {}
     for text in args.sets:
@@ -202,14 +242,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         values["observer"] = [args.observer]
     fixed = {k: v[0] for k, v in values.items() if len(v) == 1}
     grid = {k: v for k, v in values.items() if len(v) > 1}
-    if args.out.exists() and not args.force:
-        return _fail(f"--out {str(args.out)!r} already exists (use --force to replace it)")
-    result = sweep(args.scenario, args.seeds, args.out, fixed, grid, args.jobs, args.engine,
-                   args.force, resume=args.resume)
+    try:
+        result = sweep(args.scenario, args.seeds, args.out, fixed, grid, args.jobs,
+                       args.engine, args.force, resume=args.resume,
+                       command=_command_line(args))
+    except SweepError as exc:
+        return _fail(str(exc))
     resumed = f", {result['resumed']} kept from the interrupted sweep" if result["resumed"] else ""
-    print(f"{result['runs']} runs ({result['points']} grid points × {args.seeds} seeds) in "
-          f"{result['seconds']:.1f} s{resumed}")
-    print((args.out / "summary.md").read_text(), end="")
+    points = f"{result['points']} grid point{'' if result['points'] == 1 else 's'}"
+    print(f"{result['runs']} runs ({points} × {args.seeds} seeds) in {result['seconds']:.1f} s"
+          f"{resumed}")
+    print(result["summary_md"], end="")
     print(f"wrote {args.out}/runs.csv, summary.csv, summary.md, sweep.json")
     return 0
 
@@ -218,10 +261,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """Re-create the paper's study into ``--out``."""
     from .report import reproduce
 
-    if args.out.exists() and not args.force:
-        return _fail(f"--out {str(args.out)!r} already exists (use --force to replace it)")
     result = reproduce(args.out, seeds=args.seeds, jobs=args.jobs, duration=args.duration,
-                       force=args.force, engine=args.engine)
+                       force=args.force, engine=args.engine, command=_command_line(args))
     print(f"{result['passed']} of {len(result['claims'])} claims pass "
           f"({result['seconds']:.0f} s):")
     for c in result["claims"]:
@@ -230,39 +271,37 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def _on_sigterm(signum: int, frame: Any) -> None:
-    # handled like Ctrl-C: temporary outputs are removed on the way out
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``teleobs`` console script."""
-    args = _parser().parse_args(argv)
+    """Entry point of the ``teleobs`` console script (also callable in-process).
+
+    SIGTERM is handled like Ctrl-C, once (`_signals.install`): temporary outputs are removed on
+    the way out and the exit code is 130.
+    """
     try:
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        restore = _signals.install()
     except ValueError:  # not the main thread: leave signals alone
-        return _dispatch(args)
+        return _parse_and_dispatch(argv)
     try:
-        return _dispatch(args)
+        return _parse_and_dispatch(argv)
+    except KeyboardInterrupt:  # before the command started
+        print("teleobs: interrupted; nothing was written", file=sys.stderr)
+        return 130
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        restore()
+
+
+def _parse_and_dispatch(argv: list[str] | None) -> int:
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a one-line usage error
+        return exc.code if isinstance(exc.code, int) else 2
+    return _dispatch(args)
 
 
 def _dispatch(args: argparse.Namespace) -> int:
     try:
-        if args.command == "list":
-            return cmd_list()
-        if args.command == "keys":
-            return cmd_keys()
-        if args.command == "reproduce":
-            return cmd_reproduce(args)
-        if args.command == "sweep":
-            return cmd_sweep(args)
-        if args.command == "bench":
-            from .bench import main as bench_main
-
-            return bench_main(args.json, args.quick)
-        return cmd_run(args)
+        with guarded_stdout():
+            return _command(args)
     except (ScenarioError, OutputError) as exc:
         return _fail(str(exc))
     except Interrupted as exc:
@@ -271,11 +310,34 @@ def _dispatch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("teleobs: interrupted; nothing was written", file=sys.stderr)
         return 130
+    except StdoutError as exc:
+        # e.g. `> /dev/full`; whatever the command wrote to files is in place
+        print(f"teleobs: error: standard output: cannot write: {exc}", file=sys.stderr)
+        silence_stdout()
+        return 1
     except BrokenPipeError:
         # the reader (e.g. `| head`) went away: no traceback, and none at interpreter exit
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        silence_stdout()
         return 1
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def _command(args: argparse.Namespace) -> int:
+    if args.command == "list":
+        return cmd_list()
+    if args.command == "keys":
+        return cmd_keys()
+    if args.command == "reproduce":
+        return cmd_reproduce(args)
+    if args.command == "sweep":
+        return cmd_sweep(args)
+    if args.command == "bench":
+        from .bench import main as bench_main
+
+        return bench_main(args.json, args.quick)
+    return cmd_run(args)
+
+
+if __name__ == "__main__":  # python -m teleobs.cli: as the console script
+    from teleobs.__main__ import main as entry
+
+    sys.exit(entry())

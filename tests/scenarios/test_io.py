@@ -1,6 +1,9 @@
 """Scenario files: presets, validation, overrides, TOML round trip."""
 
 import math
+import os
+import re
+import time
 import tomllib
 
 import numpy as np
@@ -17,6 +20,7 @@ from teleobs.scenarios import (
     scenario_from_dict,
     scenario_keys,
 )
+from teleobs.scenarios import io as scenario_io
 
 PAPER = ["paper/both", "paper/noise", "paper/nominal", "paper/params"]
 
@@ -121,7 +125,7 @@ BAD = [
     ({"environment.stifness": 3.0}, "environment.stifness", "did you mean 'environment.stiffness'"),
     ({"controller.master.K_mc": [1, 2, 3]}, "controller.master.K_mc", "expected 2 numbers"),
     ({"robot": 3}, "robot", "expected a table"),
-    ({"duration": 1e6, "dt": 1e-6}, "duration", "more than the"),
+    ({"duration": 1e6, "dt": 1e-6}, "duration", "(limits.max_samples = 5000000 allows about"),
 ]
 
 
@@ -159,3 +163,87 @@ def test_full_covariance_matrix_accepted():
     sc = load_scenario("paper/nominal", {"eaob.master.R": [[1e-7, 1e-8], [1e-8, 1e-7]]})
     assert np.array(sc.eaob.master.R).shape == (2, 2)
     assert isinstance(Scenario(), Scenario)
+
+
+# -- one --set, one key; bounded reading and nesting ----------------------------------------
+
+
+@pytest.mark.parametrize("text, message", [
+    ("duration=1\nseed=3", "control character U+000A (line feed) is not allowed (one --set "
+                           "holds one KEY=VALUE)"),
+    ("duration=1\rseed=3", "control character U+000D"),
+    ("name=a\tb", "control character U+0009 (tab)"),
+    ("name=a\x00b", "control character U+0000 (NUL)"),
+    ("name=\udcff", "byte 0xff is not valid UTF-8"),
+    ("name=\ud800", "lone surrogate U+D800"),
+    ("environment.stifness=3", "unknown key (did you mean 'environment.stiffness'?)"),
+    ("eaob.mastr.R=[1e-7, 1e-7]", "unknown key: no section 'eaob.mastr' (did you mean "
+                                  "'eaob.master'?)"),
+    ("dt.x=1", "unknown key (dt is a value, not a section)"),
+    ("seed=" + "9" * 5000, "an integer has more than 4300 digits"),
+], ids=["newline", "return", "tab", "NUL", "not UTF-8", "surrogate", "unknown key",
+        "unknown section", "through a value", "5000 digits"])
+def test_parse_override_refuses_what_is_not_one_key(text, message):
+    with pytest.raises(ScenarioError) as exc:
+        parse_override(text)
+    assert message in str(exc.value) and len(str(exc.value).splitlines()) == 1
+
+
+def test_text_keys_take_any_printable_unicode():
+    sc = load_scenario("paper/nominal", {"name": "θ̂ café ✓", "description": "ein Lauf"})
+    assert scenario_from_dict(tomllib.loads(dump_scenario(sc))).name == "θ̂ café ✓"
+
+
+@pytest.mark.parametrize("key", ["name", "description", "robot.urdf", "robot.tool_frame"])
+def test_text_keys_refuse_control_characters_from_python_too(key):
+    with pytest.raises(ScenarioError, match=rf"^{re.escape(key)} = 'a\\x7fb': control"):
+        load_scenario("paper/nominal", {key: "a\x7fb"})
+
+
+def test_a_dotted_key_of_any_depth_is_refused_before_a_table_is_made():
+    key = "a" + ".a" * 1_000_000
+    start = time.monotonic()
+    with pytest.raises(ScenarioError, match=r"unknown key: no section 'a'"):
+        override(load_scenario("paper/nominal"), **{key: 1})
+    assert time.monotonic() - start < 2
+
+
+def test_a_deep_value_from_python_is_refused_without_recursion():
+    deep: dict = {}
+    node = deep
+    for _ in range(50_000):
+        node["x"] = {}
+        node = node["x"]
+    for data in ({"robot": {"kind": deep}}, {"robot": {"q0": deep}}):
+        with pytest.raises(ScenarioError, match=r"^robot\.(kind|q0) = \(nested more than 8"):
+            scenario_from_dict(data)
+    with pytest.raises(ScenarioError, match=r"^robot\.q0 = \(nested more than 8"):
+        load_scenario("paper/nominal", {"robot.q0": [deep]})
+
+
+def test_a_scenario_file_is_read_only_up_to_its_limit(tmp_path, monkeypatch):
+    """A 2 GB (sparse) file: read no further than the limit, and refused in one line."""
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as f:
+        f.truncate(2 << 30)
+    read = []
+    real_read = os.read
+    monkeypatch.setattr(os, "read", lambda fd, n: read.append(n) or real_read(fd, n))
+    with pytest.raises(ScenarioError, match=r"big\.toml: larger than the 1 MiB limit$"):
+        load_scenario(big)
+    assert sum(read) <= scenario_io.MAX_SCENARIO_BYTES + 1
+
+
+def test_a_short_run_keeps_the_default_settle_window():
+    """The default window (1 s) judges the whole of a shorter run; a window given must fit."""
+    assert load_scenario("paper/nominal", {"duration": 0.5}).limits.settle_window == 1.0
+    assert load_scenario("paper/nominal", {"duration": 0.5,
+                                           "limits.settle_window": 0.5}).duration == 0.5
+    with pytest.raises(ScenarioError, match=r"^limits\.settle_window = 0\.6: longer than the "
+                                            r"run \(duration = 0\.5 s\)$"):
+        load_scenario("paper/nominal", {"duration": 0.5, "limits.settle_window": 0.6})
+
+
+def test_a_wall_needs_a_finite_normal():
+    with pytest.raises(ScenarioError, match=r"^environment\.normal = .*non-zero, finite normal"):
+        load_scenario("panda/payload", {"environment.normal": [1e308, 1e308]})

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
 import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+from .. import _signals
 from ..metrics import compute_metrics
 from ..scenarios import load_scenario
 from ..simulation import Trajectory, simulate
@@ -71,25 +71,32 @@ def execute(spec: RunSpec) -> RunResult:
                      seconds)
 
 
-def _worker_init() -> None:
-    # Ctrl-C and SIGTERM are the parent's to handle: it terminates the pool
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+def available_cores() -> int:
+    """The cores this process may run on (the most worker processes a run may ask for)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
 
 
 def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
             progress: Callable[[int, int, str], None] | None = None,
             on_result: Callable[[RunResult], None] | None = None) -> dict[str, RunResult]:
-    """Run every spec, ``jobs`` worker processes at a time (all cores by default).
+    """Run every spec, ``jobs`` worker processes at a time (all cores by default, never more).
 
     ``on_result`` sees each result as it arrives (in completion order). An exception or an
-    interruption in the parent terminates the workers at once.
+    interruption in the parent terminates the workers at once. Workers are started and
+    stopped with SIGINT and SIGTERM held back (`_signals.blocked`), so an interruption never
+    lands half-way through either and leaves no worker behind; workers end with the parent.
     """
     specs = list(specs)
     keys = [s.key for s in specs]
     if len(set(keys)) != len(keys):
         raise ValueError("duplicate run specs")
-    jobs = jobs or os.cpu_count() or 1
+    cores = available_cores()
+    if jobs is not None and not 1 <= jobs <= cores:
+        raise ValueError(f"jobs = {jobs}: must be between 1 and the {cores} cores available")
+    jobs = min(jobs or cores, max(len(specs), 1))
     results: dict[str, RunResult] = {}
 
     def take(i: int, res: RunResult) -> None:
@@ -102,14 +109,22 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
     if specs and any(s.engine == "fast" for s in specs):
         # compile (or load from the cache) once here: forked workers inherit it
         execute(RunSpec(specs[0].preset, specs[0].observer, 0, (("duration", 0.002),)))
-    if jobs == 1 or len(specs) <= 1:
+    if jobs == 1:
         for i, spec in enumerate(specs):
             take(i, execute(spec))
-    else:
-        # Pool.__exit__ terminates the workers, also on KeyboardInterrupt
-        with multiprocessing.get_context("fork").Pool(jobs, initializer=_worker_init) as pool:
-            for i, res in enumerate(pool.imap_unordered(execute, specs)):
-                take(i, res)
+        return {k: results[k] for k in keys}
+    pool = None
+    try:
+        with _signals.blocked():
+            pool = multiprocessing.get_context("fork").Pool(
+                jobs, initializer=_signals.worker_defaults)
+        for i, res in enumerate(pool.imap_unordered(execute, specs)):
+            take(i, res)
+    finally:
+        if pool is not None:
+            with _signals.blocked():
+                pool.terminate()
+                pool.join()
     return {k: results[k] for k in keys}
 
 
@@ -137,4 +152,4 @@ class ProgressBar:
         self.stream.flush()
 
 
-__all__ = ["ProgressBar", "RunResult", "RunSpec", "execute", "run_all"]
+__all__ = ["ProgressBar", "RunResult", "RunSpec", "available_cores", "execute", "run_all"]

@@ -12,18 +12,43 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
+import os
 import shutil
+import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import Any
 
-from .._files import Interrupted, OutputError, atomic_dir, to_csv, write_atomically
+from .. import __version__
+from .._files import (
+    MARKER,
+    Interrupted,
+    Output,
+    OutputError,
+    pid_alive,
+    prepare_output,
+    read_marker,
+    to_csv,
+    why,
+    write_atomically,
+    write_marker,
+)
 from ..metrics import ERRORS, finite_or_none
-from ..scenarios import load_scenario
+from ..scenarios import dump_scenario, load_scenario
 from .jobs import ProgressBar, RunResult, RunSpec, run_all
 from .stats import get, summarise
 
 WINDOWS = ("whole", "second_half")
+#: the most runs (grid points × seeds) one sweep may hold: each keeps its metrics (about
+#: 10 kB) in memory and a file in DIR.partial until the tables are written
+MAX_RUNS = 100_000
+_MAX_RUN_FILE = 1 << 20
+
+
+class SweepError(ValueError):
+    """A sweep that cannot be run as asked (too large, a grid value twice); one line."""
 
 
 def grid_points(fixed: dict[str, Any], grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
@@ -59,76 +84,317 @@ def _run_file(staging: Path, key: str) -> Path:
     return staging / "runs" / (hashlib.sha1(key.encode()).hexdigest()[:16] + ".json")
 
 
-def _open_staging(staging: Path, definition: dict[str, Any], resume: bool,
-                  force: bool) -> dict[str, dict[str, Any]]:
+def check_size(seeds: int, grid: dict[str, list[Any]]) -> int:
+    """The number of grid points; `SweepError` beyond `MAX_RUNS` runs or for a grid value
+    given twice, from the sizes alone (nothing is enumerated)."""
+    for key, values in grid.items():
+        shown = [json.dumps(v, sort_keys=True) for v in values]
+        for i, text in enumerate(shown):
+            if text in shown[:i]:
+                raise SweepError(f"--set {key} = {text}: given twice; give each value of a "
+                                 "grid axis once")
+    points = math.prod(len(v) for v in grid.values())
+    runs = points * seeds
+    if runs > MAX_RUNS:
+        shape = f"{points} grid point{'' if points == 1 else 's'}"
+        raise SweepError(f"--seeds = {seeds}: {runs} runs ({shape} × {seeds} seeds) is "
+                         f"more than the {MAX_RUNS} a sweep may hold (every run's metrics stay "
+                         "in memory and on disk until the tables are written); "
+                         "split it into several sweeps")
+    return points
+
+
+def _specs(scenario: str, points: list[dict[str, Any]], seeds: int,
+           engine: str) -> tuple[list[tuple[int, RunSpec]], list[str], str]:
+    """Every run, validating every point before any starts; a hash of each point's resolved
+    scenario and point 0's whole TOML (what `--resume` compares)."""
+    specs: list[tuple[int, RunSpec]] = []
+    hashes, first = [], ""
+    for i, point in enumerate(points):
+        sc = load_scenario(scenario, point)
+        toml = dump_scenario(sc)
+        first = first or toml
+        hashes.append(hashlib.sha256(toml.encode()).hexdigest())
+        changes = tuple((k, v) for k, v in point.items() if k not in ("observer", "seed"))
+        specs.extend((i, RunSpec(scenario, sc.observer, seed, changes, engine=engine))
+                     for seed in range(seeds))
+    return specs, hashes, first
+
+
+def _record(definition: dict[str, Any], hashes: list[str]) -> dict[str, Any]:
+    """What DIR.partial/definition.json holds: the sweep, teleobs's version and a hash of
+    every point's resolved scenario (point 0's whole TOML is kept beside it)."""
+    return {"definition": definition, "teleobs": __version__, "resolved": hashes}
+
+
+def _open_staging(output: Output, staging: Path, record: dict[str, Any], first: str,
+                  resume: bool, force: bool, command: str,
+                  keys: set[str]) -> dict[str, dict[str, Any]]:
     """Prepare ``staging``; return the runs it already holds (``--resume``), by key."""
-    text = json.dumps(definition, sort_keys=True)
+    here = output.where
     done: dict[str, dict[str, Any]] = {}
-    if staging.exists():
+    if os.path.lexists(staging):
+        marker = _partial_marker(staging, here)
         if resume:
-            kept = (staging / "definition.json").read_text() if (
-                staging / "definition.json").is_file() else ""
-            if kept != text:
-                raise OutputError(f"{str(staging)!r} holds a different sweep; --force starts "
-                                  "this one afresh")
-            for f in sorted((staging / "runs").glob("*.json")):
-                try:
-                    rec = json.loads(f.read_text())
-                    done[rec["key"]] = rec
-                except (json.JSONDecodeError, KeyError):
-                    f.unlink()  # cut off mid-write: run it again
-            return done
+            _same_sweep(staging, record, first, here)
+            write_marker(staging, "sweep-partial", command)  # now this process's
+            return _kept_runs(staging, keys)
         if not force:
-            raise OutputError(f"{str(staging)!r} holds an interrupted sweep: --resume finishes "
-                              "it, --force starts again")
+            raise OutputError(f"{here}: {str(staging)!r} holds an interrupted sweep: --resume "
+                              "finishes it, --force starts again")
+        runs = len(list((staging / "runs").glob("*.json")))
         shutil.rmtree(staging)
-    (staging / "runs").mkdir(parents=True)
-    write_atomically(staging / "definition.json", text)
+        print(f"teleobs: --force: discarded {runs} finished runs of the interrupted sweep in "
+              f"{str(staging)!r} (started by: {marker.get('command') or '?'})", file=sys.stderr)
+    os.mkdir(staging)
+    write_marker(staging, "sweep-partial", command)
+    (staging / "runs").mkdir()
+    write_atomically(staging / "scenario.toml", first)
+    write_atomically(staging / "definition.json", json.dumps(record, sort_keys=True))
     return done
 
 
-def sweep(scenario: str, seeds: int, out: Path, fixed: dict[str, Any] | None = None,
+def _partial_marker(staging: Path, here: str) -> dict[str, Any]:
+    """The marker of a DIR.partial that this process may resume or discard."""
+    if os.path.islink(staging) or not staging.is_dir():
+        raise OutputError(f"{here}: {str(staging)!r} is in the way and is not a directory "
+                          "teleobs wrote; remove it yourself")
+    marker = read_marker(staging)
+    if marker is None or marker["kind"] != "sweep-partial":
+        raise OutputError(f"{here}: {str(staging)!r} was not written by teleobs (no {MARKER}); "
+                          "remove it yourself")
+    pid = marker.get("pid")
+    if isinstance(pid, int) and pid != os.getpid() and pid_alive(pid):
+        raise OutputError(f"{here}: {str(staging)!r} belongs to a sweep that is still running "
+                          f"(process {pid})")
+    return marker
+
+
+def _same_sweep(staging: Path, record: dict[str, Any], first: str, here: str) -> None:
+    """`OutputError` naming what differs when DIR.partial holds another sweep than this."""
+    try:
+        kept = json.loads((staging / "definition.json").read_text(encoding="utf-8"))
+        kept_def = kept["definition"]
+        if not isinstance(kept_def, dict):
+            raise TypeError("not a table")
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError):
+        raise OutputError(f"{here}: {str(staging)!r} holds a different sweep (its record, "
+                          "definition.json, is unreadable); --force starts this one afresh"
+                          ) from None
+    new_def = record["definition"]
+    for field in ("scenario", "seeds", "fixed", "grid", "engine"):
+        if json.dumps(kept_def.get(field), sort_keys=True) != json.dumps(new_def[field],
+                                                                         sort_keys=True):
+            raise OutputError(f"{here}: {str(staging)!r} holds a different sweep ({field}: "
+                              f"{_short(kept_def.get(field))} there, {_short(new_def[field])} "
+                              "now); --force starts this one afresh")
+    if kept.get("teleobs") != record["teleobs"]:
+        raise OutputError(f"{here}: {str(staging)!r} holds a different sweep (teleobs "
+                          f"{kept.get('teleobs')} there, {record['teleobs']} now); --force "
+                          "starts this one afresh")
+    if kept.get("resolved") != record["resolved"]:
+        raise OutputError(f"{here}: {str(staging)!r} holds a different sweep: "
+                          f"{_resolved_change(staging, kept, record, first)}; --force "
+                          "starts this one afresh")
+
+
+def _resolved_change(staging: Path, kept: dict[str, Any], record: dict[str, Any],
+                     first: str) -> str:
+    """Which keys of the resolved scenario changed (e.g. the scenario file was edited)."""
+    old, new = kept.get("resolved") or [], record["resolved"]
+    point = next((i for i, h in enumerate(new) if i >= len(old) or old[i] != h), 0)
+    what = f"the resolved scenario of grid point {point} changed since the interruption"
+    if record["definition"]["scenario"].endswith(".toml"):
+        what += f" (was {record['definition']['scenario']!r} edited?)"
+    if point != 0:
+        return what
+    try:
+        before = _flat(tomllib.loads((staging / "scenario.toml").read_text(encoding="utf-8")))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return what
+    after = _flat(tomllib.loads(first))
+    changed = [k for k in sorted(set(before) | set(after)) if before.get(k) != after.get(k)]
+    if not changed:
+        return what
+    shown = ", ".join(f"{k} {_short(before.get(k))} there, {_short(after.get(k))} now"
+                      for k in changed[:3])
+    more = f" and {len(changed) - 3} more" if len(changed) > 3 else ""
+    return f"{what}: {shown}{more}"
+
+
+def _flat(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value, sort_keys=True)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _kept_runs(staging: Path, keys: set[str]) -> dict[str, dict[str, Any]]:
+    """The finished runs DIR.partial holds; an unreadable run file is set aside (renamed
+    ``*.unreadable``) and its run done again, and stderr says how many and why."""
+    runs = staging / "runs"
+    if os.path.islink(runs) or not runs.is_dir():
+        if os.path.lexists(runs):
+            _set_aside(runs)
+        runs.mkdir()
+        print(f"teleobs: {str(runs)!r} was missing: every run of the sweep is run again",
+              file=sys.stderr)
+        return {}
+    done: dict[str, dict[str, Any]] = {}
+    bad: dict[str, int] = {}
+    for path in sorted(runs.iterdir()):
+        if not path.name.endswith(".json") or path.name.startswith("."):
+            continue  # a run file set aside earlier, or one cut off mid-write
+        rec, reason = _read_run(path)
+        if reason is None and (rec["key"] not in keys or path != _run_file(staging, rec["key"])):
+            continue  # not a run of this sweep
+        if reason is not None:
+            bad[reason] = bad.get(reason, 0) + 1
+            _set_aside(path)
+        else:
+            done[rec["key"]] = rec
+    if bad:
+        reasons = ", ".join(f"{n} {r}" for r, n in sorted(bad.items()))
+        n = sum(bad.values())
+        files, were, runs_are = (("1 run file", "was", "its run is") if n == 1 else
+                                 (f"{n} run files", "were", "their runs are"))
+        print(f"teleobs: {files} in {str(runs)!r} {were} unreadable ({reasons}; set aside as "
+              f"*.unreadable); {runs_are} run again", file=sys.stderr)
+    return done
+
+
+def _read_run(path: Path) -> tuple[dict[str, Any], None] | tuple[None, str]:
+    """A kept run's record, or None and why it cannot be used."""
+    if path.is_symlink() or not path.is_file():
+        return None, "not a file"
+    try:
+        if path.stat().st_size > _MAX_RUN_FILE:
+            return None, "too large"
+        rec = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        return None, "not UTF-8"
+    except ValueError:
+        return None, "not JSON"
+    except OSError as exc:
+        return None, exc.strerror or "unreadable"
+    if not (isinstance(rec, dict) and isinstance(rec.get("key"), str)
+            and _usable_metrics(rec.get("metrics"))):
+        return None, "without a run's key and metrics"
+    return rec, None
+
+
+def _usable_metrics(m: Any) -> bool:
+    """Whether ``m`` has every field the tables read, of the right kind."""
+    if not isinstance(m, dict) or m.get("status") not in ("ok", "unsettled", "diverged"):
+        return False
+    if not (m.get("t_diverged") is None or isinstance(m.get("t_diverged"), int | float)):
+        return False
+    for col in _columns():
+        try:
+            v = get(m, col.rsplit(".", 1)[0])
+        except AttributeError:
+            return False
+        if v is not None and not (isinstance(v, list) and all(
+                x is None or (isinstance(x, int | float) and not isinstance(x, bool))
+                for x in v)):
+            return False
+    return True
+
+
+def _set_aside(path: Path) -> None:
+    for i in range(1, 1000):
+        aside = path.with_name(path.name + ".unreadable" + (f"-{i}" if i > 1 else ""))
+        if not os.path.lexists(aside):
+            os.rename(path, aside)
+            return
+
+
+def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | None = None,
           grid: dict[str, list[Any]] | None = None, jobs: int | None = None,
           engine: str = "fast", force: bool = False, quiet: bool = False,
-          resume: bool = False) -> dict[str, Any]:
+          resume: bool = False, command: str = "") -> dict[str, Any]:
     """Run ``scenario`` for seeds ``0 … seeds−1`` at every grid point; write ``out``.
 
     Each finished run is kept in `partial_dir` as it arrives; ``out`` appears, complete, only
-    at the end. After an interruption ``resume=True`` runs only what is missing.
+    at the end. After an interruption ``resume=True`` runs only what is missing, after
+    checking that the partial directory holds this same sweep. Everything that can be
+    checked (the values, the size, the output location) is, before any run starts.
     """
-    if out.exists() and not force:
-        raise OutputError(f"--out {str(out)!r} already exists (use --force to replace it)")
     fixed, grid = dict(fixed or {}), dict(grid or {})
+    check_size(seeds, grid)
     points = grid_points(fixed, grid)
-    specs: list[tuple[int, RunSpec]] = []
-    for i, point in enumerate(points):
-        # validate every point before any run starts
-        obs = load_scenario(scenario, point).observer
-        changes = tuple((k, v) for k, v in point.items() if k not in ("observer", "seed"))
-        for seed in range(seeds):
-            specs.append((i, RunSpec(scenario, obs, seed, changes, engine=engine)))
-    staging = partial_dir(out)
+    specs, hashes, first = _specs(scenario, points, seeds, engine)
     definition = finite_or_none({"scenario": scenario, "seeds": seeds, "fixed": fixed,
                                  "grid": grid, "engine": engine})
-    done = _open_staging(staging, definition, resume, force)
+    with prepare_output(out, force, "sweep", command) as output:
+        staging = partial_dir(output.real)
+        try:
+            done = _open_staging(output, staging, _record(definition, hashes), first,
+                                 resume, force, command, {s.key for _, s in specs})
+        except OSError as exc:
+            raise OutputError(f"{output.where}: cannot write {str(staging)!r}: {why(exc)}"
+                              ) from None
+        try:
+            result = _run_and_write(output, staging, specs, points, definition, grid, done,
+                                    jobs, quiet)
+        except KeyboardInterrupt:
+            kept = len(list((staging / "runs").glob("*.json")))
+            raise Interrupted(f"interrupted: {kept} of {len(specs)} runs kept in "
+                              f"{str(staging)!r}; the same command with --resume finishes the "
+                              "sweep") from None
+        try:
+            output.commit()
+        finally:
+            if output.result is not None:  # in place, or kept under another name
+                shutil.rmtree(staging, ignore_errors=True)
+    return result
+
+
+def _run_and_write(output: Output, staging: Path, specs: list[tuple[int, RunSpec]],
+                   points: list[dict[str, Any]], definition: dict[str, Any],
+                   grid: dict[str, list[Any]], done: dict[str, dict[str, Any]],
+                   jobs: int | None, quiet: bool) -> dict[str, Any]:
+    """Run what DIR.partial does not hold, then write the tables into the output."""
     todo = [s for _, s in specs if s.key not in done]
 
     def keep(res: RunResult) -> None:
-        write_atomically(_run_file(staging, res.spec.key), json.dumps(finite_or_none(
-            {"key": res.spec.key, "metrics": res.metrics, "seconds": res.seconds})))
+        try:
+            write_atomically(_run_file(staging, res.spec.key), json.dumps(finite_or_none(
+                {"key": res.spec.key, "metrics": res.metrics, "seconds": res.seconds})))
+        except OSError as exc:
+            raise OutputError(f"{output.where}: cannot keep a finished run in "
+                              f"{str(staging)!r}: {why(exc)}") from None
 
     start = time.perf_counter()
-    try:
-        fresh = run_all(todo, jobs, None if quiet else ProgressBar("sweep"), keep)
-    except KeyboardInterrupt:
-        kept = len(list((staging / "runs").glob("*.json")))
-        raise Interrupted(f"interrupted: {kept} of {len(specs)} runs kept in {str(staging)!r}; "
-                          "the same command with --resume finishes the sweep") from None
+    fresh = run_all(todo, jobs, None if quiet else ProgressBar("sweep"), keep)
     seconds = time.perf_counter() - start
     metrics = {k: r["metrics"] for k, r in done.items()}
     metrics.update({k: r.metrics for k, r in fresh.items()})
+    run_rows, summary_rows = _tables(specs, points, list(grid), metrics)
+    summary_md = _summary_md(summary_rows, list(grid))
+    with output.writing() as tmp:
+        (tmp / "runs.csv").write_text(to_csv(run_rows))
+        (tmp / "summary.csv").write_text(to_csv(summary_rows))
+        (tmp / "summary.md").write_text(summary_md)
+        (tmp / "sweep.json").write_text(json.dumps(finite_or_none({
+            **definition, "runs": len(specs), "resumed": len(done),
+            "seconds": round(seconds, 3)}), indent=2) + "\n")
+    return {"runs": len(specs), "points": len(points), "seconds": seconds,
+            "resumed": len(done), "summary": summary_rows, "summary_md": summary_md}
+
+
+def _tables(specs: list[tuple[int, RunSpec]], points: list[dict[str, Any]], gkeys: list[str],
+            metrics: dict[str, dict[str, Any]]) -> tuple[list[dict], list[dict]]:
+    """A row per run and a row per grid point (mean and 95% interval over seeds)."""
     cols = _columns()
-    gkeys = list(grid)
     run_rows, summary_rows = [], []
     for i, spec in specs:
         m = metrics[spec.key]
@@ -138,8 +404,11 @@ def sweep(scenario: str, seeds: int, out: Path, fixed: dict[str, Any] | None = N
                "t_diverged": m["t_diverged"], **{c: _value(m, c) for c in cols},
                "command": spec.command()}
         run_rows.append(row)
+    by_point: dict[int, list[dict[str, Any]]] = {}
+    for i, s in specs:
+        by_point.setdefault(i, []).append(metrics[s.key])
     for i, point in enumerate(points):
-        ms = [metrics[s.key] for j, s in specs if j == i]
+        ms = by_point.get(i, [])
         row = {"point": i, **{k: json.dumps(point.get(k)) for k in gkeys}, "runs": len(ms),
                "ok": sum(m["status"] == "ok" for m in ms),
                "unsettled": sum(m["status"] == "unsettled" for m in ms),
@@ -152,16 +421,7 @@ def sweep(scenario: str, seeds: int, out: Path, fixed: dict[str, Any] | None = N
             row[f"{c}.mean"] = s.mean[a] if inside else None
             row[f"{c}.ci95"] = s.half_width[a] if inside and s.half_width else None
         summary_rows.append(row)
-    with atomic_dir(out, force) as tmp:
-        (tmp / "runs.csv").write_text(to_csv(run_rows))
-        (tmp / "summary.csv").write_text(to_csv(summary_rows))
-        (tmp / "summary.md").write_text(_summary_md(summary_rows, gkeys))
-        (tmp / "sweep.json").write_text(json.dumps(finite_or_none({
-            **definition, "runs": len(specs), "resumed": len(done),
-            "seconds": round(seconds, 3)}), indent=2) + "\n")
-    shutil.rmtree(staging, ignore_errors=True)
-    return {"runs": len(specs), "points": len(points), "seconds": seconds,
-            "resumed": len(done), "summary": summary_rows}
+    return run_rows, summary_rows
 
 
 def _summary_md(rows: list[dict[str, Any]], gkeys: list[str]) -> str:
@@ -185,4 +445,4 @@ def _summary_md(rows: list[dict[str, Any]], gkeys: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["grid_points", "partial_dir", "sweep"]
+__all__ = ["MAX_RUNS", "SweepError", "check_size", "grid_points", "partial_dir", "sweep"]

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,7 +21,7 @@ from ..scenarios import Scenario
 from ..simulation.build import as_matrix, build_sensor, gate_threshold, true_theta
 from ..simulation.runner import EIG_EVERY, SIDES, generators
 from ..simulation.trajectory import SIGNALS
-from .loop import DIV_FORCE, DIV_INNOVATION, DIV_SPEED, DIV_THETA, run
+from .loop import DIV_FORCE, DIV_INNOVATION, DIV_SPEED, DIV_THETA, N_SIG, STOPPED, run
 
 REASONS = [f"non-finite {name}" for name in list(SIGNALS)[1:]]
 
@@ -108,16 +110,55 @@ def _announce_compile() -> None:
               file=sys.stderr, flush=True)
 
 
+#: what the compiled loop may raise on a state that has blown up (numba raises
+#: ZeroDivisionError for a float division by zero); the readable loop catches the same
+NUMERICAL_ERRORS = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, ValueError)
+
+
 def run_fast(sc: Scenario) -> tuple[dict[str, np.ndarray], str, float | None, str | None,
                                     dict | None]:
     """``(arrays, status, t_diverged, reason, covariance)`` with status ``"ok"`` or
-    ``"diverged"`` (`Trajectory` has the meaning of each)."""
+    ``"diverged"`` (`Trajectory` has the meaning of each).
+
+    The compiled loop runs in a thread without the GIL, so that this (main) thread stays free
+    to handle Ctrl-C and SIGTERM: an interruption asks the loop to stop (it looks every
+    `loop.STOP_EVERY` samples), waits briefly for it and propagates. A numerical error raised
+    inside the loop ends the run as ``diverged`` at the sample it was raised in; anything else
+    is a bug and propagates.
+    """
     _announce_compile()
     args = arrays_of(sc)
-    rec, k, code, side, value, cov = run(*args)
-    arrays = {"t": np.arange(k) * sc.dt}
-    for i, name in enumerate(list(SIGNALS)[1:]):
-        arrays[name] = rec[:k, i, :].copy()
+    n_steps = args[0]
+    rec = np.empty((n_steps, N_SIG, 2))
+    ctrl = np.zeros(2, dtype=np.int64)  # [stop request, sample the loop is at]
+    outcome: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            outcome["result"] = run(rec, ctrl, *args)
+        except BaseException as exc:  # handed to the main thread, which decides
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=target, name="teleobs-fast", daemon=True)
+    worker.start()
+    try:
+        while worker.is_alive():
+            worker.join(0.25)
+    except BaseException:
+        ctrl[0] = 1  # the loop returns within STOP_EVERY samples
+        worker.join(0.5)  # not longer: a first compile cannot be stopped (the thread is a daemon)
+        raise
+    error = outcome.get("error")
+    if error is not None:
+        if not isinstance(error, NUMERICAL_ERRORS):
+            raise error
+        k = int(ctrl[1])
+        return (_arrays(sc, rec, k), "diverged", k * sc.dt, f"{type(error).__name__}: {error}",
+                None)
+    k, code, side, value, cov = outcome["result"]
+    if code == STOPPED:  # only a stop request of ours: cannot happen here
+        raise RuntimeError("the compiled loop stopped without being asked to")
+    arrays = _arrays(sc, rec, k)
     covariance = None
     if sc.observer == "eaob" and np.isfinite(cov[:, 0]).all():
         covariance = {"min_eigenvalue": cov[:, 0].tolist(), "max_condition": cov[:, 1].tolist(),
@@ -125,6 +166,14 @@ def run_fast(sc: Scenario) -> tuple[dict[str, np.ndarray], str, float | None, st
     if code < 0:
         return arrays, "ok", None, None, covariance
     return arrays, "diverged", k * sc.dt, _reason(sc, rec, k, code, side, value), covariance
+
+
+def _arrays(sc: Scenario, rec: np.ndarray, k: int) -> dict[str, np.ndarray]:
+    """The first ``k`` rows of the compiled record as named signals."""
+    arrays = {"t": np.arange(k) * sc.dt}
+    for i, name in enumerate(list(SIGNALS)[1:]):
+        arrays[name] = rec[:k, i, :].copy()
+    return arrays
 
 
 __all__ = ["arrays_of", "run_fast"]

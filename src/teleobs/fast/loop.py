@@ -26,8 +26,11 @@ from .planar2r import accel, fk, gravity_dq, inverse_dynamics, jacobian, jtd, ma
 
 # signal order of the record columns (as `teleobs.simulation.trajectory.SIGNALS`, without t)
 N_SIG = 21
-# divergence codes of `run` after the non-finite ones (0 … N_SIG − 1)
+# divergence codes of `run` after the non-finite ones (0 … N_SIG − 1); STOPPED: asked to stop
 DIV_SPEED, DIV_THETA, DIV_FORCE, DIV_INNOVATION, DIV_COVARIANCE = 100, 101, 102, 103, 104
+STOPPED = 105
+# samples between two looks at the stop request (a sample is a few µs: ~5 ms)
+STOP_EVERY = 1024
 EIG_EVERY = 100  # as `simulation.runner.EIG_EVERY`
 
 
@@ -405,19 +408,23 @@ def plant_step(x, tau, t, dt, sign, kind, agents, theta, geo, substeps):
     x[0], x[1], x[2], x[3] = q1, q2, v1, v2
 
 
-@njit(cache=True)
-def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, sensor,
+@njit(cache=True, nogil=True)
+def run(rec, ctrl, n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, sensor,
         obs_kind, disc, obs_substeps, theta0, eaob_Q, eaob_R, eaob_P0, eaob_f0, gate,
         nic_K1, nic_K2, nic_thr, nic_damp,
         K_mc, K_mic, K_md, K_mp, K_sd, K_sp, limits, q_ref):
-    """The loop of `simulation.system.step`, ``n_steps`` times; returns
-    ``(rec, k, code, side, val, cov)``.
+    """The loop of `simulation.system.step`, ``n_steps`` times, into ``rec``; returns
+    ``(k, code, side, val, cov)``.
 
-    ``rec`` (n_steps, N_SIG, 2) holds the signals of `SIGNALS` after ``t`` in order; ``k`` the
-    number of good rows; ``code`` −1 (completed), ``0 … N_SIG−1`` (that signal went
-    non-finite), or one of the ``DIV_*`` codes for ``side`` (0 master, 1 slave) with ``val``
-    the offending value. ``cov`` (2, 2): per side the smallest eigenvalue of ``P`` and the
-    largest condition number seen (checked every `EIG_EVERY` samples).
+    ``rec`` (n_steps, N_SIG, 2), the caller's, receives the signals of `SIGNALS` after ``t`` in
+    order. ``ctrl`` (2,) int64 is shared with the caller while the loop runs (without the GIL,
+    in a thread): the loop stops with ``code`` `STOPPED` once ``ctrl[0]`` is non-zero (looked at
+    every `STOP_EVERY` samples), and keeps the sample it is at in ``ctrl[1]`` (so the caller
+    knows where an exception was raised). ``k`` is the number of good rows; ``code`` −1
+    (completed), ``0 … N_SIG−1`` (that signal went non-finite), or one of the ``DIV_*`` codes
+    for ``side`` (0 master, 1 slave) with ``val`` the offending value. ``cov`` (2, 2): per
+    side the smallest eigenvalue of ``P`` and the largest condition number seen (checked
+    every `EIG_EVERY` samples).
 
     ``noise`` (n_steps, 2, 2) standard normals and ``faults`` (n_steps, 2, 3) uniforms
     (master, slave), drawn as the reference draws them; ``sensor = [σ, dropout,
@@ -429,7 +436,6 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, 
                                                         sensor[3], sensor[4])
     faulty = dropout > 0.0 or p_out > 0.0
     max_speed, max_force, max_innov, max_failed = limits[0], limits[1], limits[2], limits[3]
-    rec = np.empty((n_steps, N_SIG, 2))
     signs = np.array([1.0, -1.0])
     H = np.zeros((2, 8))
     H[0, 0] = 1.0
@@ -472,6 +478,9 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, 
     ef = np.empty((2, 2))
     eth = np.empty((2, 2))
     for k in range(n_steps):
+        ctrl[1] = k
+        if k % STOP_EVERY == 0 and ctrl[0] != 0:
+            return k, STOPPED, 0, 0.0, cov
         t = k * dt
         # 1 sense (`plant.sensors.PositionSensor.measure`)
         for s in range(2):
@@ -482,7 +491,8 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, 
                     off = out_scale * noise_std
                     yi = qi + (off if faults[k, s, 1 + i] < 0.5 * p_out else -off)
                 if resolution > 0.0:
-                    yi = resolution * math.floor(yi / resolution + 0.5)
+                    # np.floor stays a float: math.floor is an int64 here and overflows
+                    yi = resolution * np.floor(yi / resolution + 0.5)
                 y[s, i] = yi
             if faulty and faults[k, s, 0] < dropout:
                 y[s, 0], y[s, 1] = np.nan, np.nan
@@ -555,29 +565,29 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, 
         # health, as `simulation.runner.check_health`
         for i in range(N_SIG):
             if not (np.isfinite(r[i, 0]) and np.isfinite(r[i, 1])):
-                return rec, k, i, 0, 0.0, cov
+                return k, i, 0, 0.0, cov
         speed = 0.0
         for i in (1, 3, 7, 9):
             speed = max(speed, abs(r[i, 0]), abs(r[i, 1]))
         if speed > max_speed:
-            return rec, k, DIV_SPEED, 0, speed, cov
+            return k, DIV_SPEED, 0, speed, cov
         for s in range(2):
             if r[16 + s, 0] <= 0.0 or r[16 + s, 1] <= 0.0:
-                return rec, k, DIV_THETA, s, 0.0, cov
+                return k, DIV_THETA, s, 0.0, cov
         for s in range(2):
             force = max(abs(r[14 + s, 0]), abs(r[14 + s, 1]))
             if force > max_force:
-                return rec, k, DIV_FORCE, s, force, cov
+                return k, DIV_FORCE, s, force, cov
         # `simulation.runner.Health`: sustained innovation failures, P positive definite
         for s in range(2):
             e_max = max(abs(y_held[s, 0] - eq[s, 0]), abs(y_held[s, 1] - eq[s, 1]))
             failed[s] = failed[s] + 1.0 if (used[s] == 2.0 or e_max > max_innov) else 0.0
             if failed[s] >= max_failed:
-                return rec, k, DIV_INNOVATION, s, failed[s], cov
+                return k, DIV_INNOVATION, s, failed[s], cov
         if obs_kind == 0:
             for s in range(2):
                 if not _is_healthy(P[s], L):
-                    return rec, k, DIV_COVARIANCE, s, 0.0, cov
+                    return k, DIV_COVARIANCE, s, 0.0, cov
                 if k % EIG_EVERY == 0:
                     eig = np.linalg.eigvalsh(P[s])
                     cov[s, 0] = min(cov[s, 0], eig[0])
@@ -586,4 +596,4 @@ def run(n_steps, dt, geo, theta, q0, v0, agents, plant_substeps, noise, faults, 
         tau_prev[0, 0], tau_prev[0, 1], tau_prev[1, 0], tau_prev[1, 1] = tm1, tm2, ts1, ts2
         plant_step(xm, tau_prev[0], t, dt, 1.0, 0, agents, theta[0], geo, plant_substeps)
         plant_step(xs, tau_prev[1], t, dt, -1.0, 1, agents, theta[1], geo, plant_substeps)
-    return rec, n_steps, -1, 0, 0.0, cov
+    return n_steps, -1, 0, 0.0, cov

@@ -1,16 +1,47 @@
 """Robot descriptions: the shipped URDFs (Panda, UR5), any URDF file, and the paper's arm.
 
 `load_urdf` reads kinematics and inertias only (no meshes). The Panda's two finger joints are
-locked at 0, leaving its 7 arm joints.
+locked at 0, leaving its 7 arm joints. A URDF file is read with a size limit and its joint
+elements counted before Pinocchio parses it (Pinocchio recurses along the kinematic chain and
+crashed on a chain of 4,000 joints); an arm has at most `MAX_JOINTS` joints, all revolute.
 """
 
 from __future__ import annotations
 
+import os
+import re
+import sys
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 import pinocchio as pin
+
+#: a URDF file is read up to this size (the shipped Panda's is 20 kB)
+MAX_URDF_BYTES = 16 << 20
+#: joint elements (any type, fixed ones included) a URDF may hold before it is parsed
+MAX_URDF_JOINT_ELEMENTS = 1024
+#: joints of an arm (the memory of a run grows with them: 12 floats a joint and sample)
+MAX_JOINTS = 64
+#: Pinocchio's joint models that are revolute joints with limits
+REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+#: the URDF name of other joint models, for messages
+_JOINT_KINDS = (("JointModelRUB", "continuous"), ("JointModelRevoluteUnbounded", "continuous"),
+                ("JointModelPlanar", "planar"), ("JointModelP", "prismatic"),
+                ("JointModelFreeFlyer", "floating"), ("JointModelSpherical", "spherical"))
+
+
+class RobotError(ValueError):
+    """A robot description that cannot be used; ``key`` is the scenario key to blame
+    (``robot.urdf``, ``robot.tool_frame`` or ``robot.name``), the message one line."""
+
+    def __init__(self, key: str, message: str):
+        super().__init__(message)
+        self.key = key
 
 #: name -> (shipped file, tool frame, joints locked at 0)
 ROBOTS = {
@@ -25,12 +56,85 @@ def robot_file(name: str) -> Path:
 
 
 def load_urdf(path: str | Path, locked: tuple[str, ...] = ()) -> pin.Model:
-    """A ``pinocchio.Model`` from a URDF file, with the ``locked`` joints fixed at 0."""
-    model = pin.buildModelFromUrdf(str(path))
+    """A ``pinocchio.Model`` from a URDF file, with the ``locked`` joints fixed at 0.
+
+    Raises `RobotError` (key ``robot.urdf``) for a file that is not a regular file, larger
+    than `MAX_URDF_BYTES`, not UTF-8, with more than `MAX_URDF_JOINT_ELEMENTS` joint elements
+    or that Pinocchio refuses (its first error line), and ``OSError`` when it cannot be read.
+    """
+    from ..scenarios.io import read_bounded  # one bounded reader for every user file
+
+    try:
+        text = read_bounded(path, MAX_URDF_BYTES).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RobotError("robot.urdf", f"not UTF-8 (byte at offset {exc.start})") from None
+    except ValueError as exc:  # not a regular file, too large
+        raise RobotError("robot.urdf", str(exc)) from None
+    joints = len(re.findall(r"<\s*joint[\s/>]", text))
+    if joints > MAX_URDF_JOINT_ELEMENTS:
+        raise RobotError("robot.urdf", f"{joints} joint elements, more than the "
+                         f"{MAX_URDF_JOINT_ELEMENTS} teleobs reads")
+    model = _model_from_xml(text)
     if locked:
         ids = [model.getJointId(name) for name in locked]
         model = pin.buildReducedModel(model, ids, pin.neutral(model))
     return model
+
+
+def _model_from_xml(text: str) -> pin.Model:
+    """Pinocchio's model of a URDF text; its parser's complaints (printed by C++ on the
+    process's stderr) become the message of a `RobotError`."""
+    with _stderr_captured() as captured:
+        try:
+            return pin.buildModelFromXML(text)
+        except Exception as exc:  # noqa: BLE001 - Pinocchio raises ValueError or RuntimeError
+            error = str(exc).strip() or type(exc).__name__
+            lines = [line.strip() for line in captured() if line.strip().startswith("Error:")]
+    why = lines[0].removeprefix("Error:").strip() if lines else error.splitlines()[0]
+    raise RobotError("robot.urdf", f"not a URDF Pinocchio can read: {why}")
+
+
+@contextmanager
+def _stderr_captured() -> Iterator[Callable[[], list[str]]]:
+    """Send file descriptor 2 to a temporary file meanwhile; yields a function returning its
+    lines. (Not thread-safe: another thread's stderr goes there too while it is active.)"""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lambda: _lines(tmp)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def _lines(tmp: IO[bytes]) -> list[str]:
+    tmp.seek(0)
+    return tmp.read(1 << 16).decode("utf-8", "replace").splitlines()
+
+
+def check_arm(model: pin.Model) -> None:
+    """Refuse a model teleobs cannot run: no joint, more than `MAX_JOINTS`, or a joint that is
+    not revolute (`RobotError`, key ``robot.urdf``)."""
+    n = model.njoints - 1
+    if n == 0:
+        raise RobotError("robot.urdf", "the URDF has no movable joint")
+    if n > MAX_JOINTS:
+        raise RobotError("robot.urdf", f"{n} joints, more than the {MAX_JOINTS} an arm may have "
+                         "(a run's memory grows with them)")
+    for i in range(1, model.njoints):
+        kind = model.joints[i].shortname()
+        if kind not in REVOLUTE:
+            name = next((urdf for prefix, urdf in _JOINT_KINDS if kind.startswith(prefix)), kind)
+            raise RobotError("robot.urdf", f"joint {_short(model.names[i])} is {name}; only "
+                             "revolute joints (type revolute, with limits) are supported")
+
+
+def _short(name: str) -> str:
+    """A name from a URDF for a one-line message: quoted, escaped, at most 40 characters."""
+    text = repr(name)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def load_robot(name: str) -> tuple[pin.Model, str]:
@@ -40,21 +144,25 @@ def load_robot(name: str) -> tuple[pin.Model, str]:
 
 
 def urdf_arm(name: str, urdf: str | Path, tool_frame: str = "") -> tuple[pin.Model, str]:
-    """``(model, tool frame)`` of a shipped robot ``name`` or of the file ``urdf``; raises
-    ``ValueError`` (with "frame" in it for a bad frame) or ``OSError``."""
+    """``(model, tool frame)`` of a shipped robot ``name`` or of the file ``urdf``, checked by
+    `check_arm`; raises `RobotError` (a ``ValueError`` naming the key to blame) or
+    ``OSError``."""
     if name:
         model, frame = load_robot(name)
     else:
         path = Path(urdf)
-        if not path.is_file():
-            raise FileNotFoundError(f"no such file {str(path)!r}")
+        if not path.exists():
+            raise RobotError("robot.urdf", "no such file")
         model, frame = load_urdf(path), ""
+    check_arm(model)
     frame = tool_frame or frame
     if not frame:
-        raise ValueError("set robot.tool_frame: the URDF frame of the end effector")
+        raise RobotError("robot.tool_frame", "set robot.tool_frame: the URDF frame of the end "
+                         "effector")
     if not model.existFrame(frame):
-        names = [f.name for f in model.frames][-5:]
-        raise ValueError(f"no frame {frame!r} in the URDF (its last frames: {names})")
+        names = ", ".join(_short(f.name) for f in list(model.frames)[-5:])
+        raise RobotError("robot.tool_frame", f"no frame {_short(frame)} in the URDF (its last "
+                         f"frames: {names})")
     return model, frame
 
 
@@ -95,5 +203,6 @@ def neutral(model: pin.Model) -> np.ndarray:
     return pin.neutral(model)
 
 
-__all__ = ["ROBOTS", "load_robot", "load_urdf", "neutral", "planar_arm_model", "planar_arm_urdf",
-           "robot_file", "urdf_arm"]
+__all__ = ["MAX_JOINTS", "MAX_URDF_BYTES", "MAX_URDF_JOINT_ELEMENTS", "REVOLUTE", "ROBOTS",
+           "RobotError", "check_arm", "load_robot", "load_urdf", "neutral", "planar_arm_model",
+           "planar_arm_urdf", "robot_file", "urdf_arm"]

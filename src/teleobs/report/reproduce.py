@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
-from .._files import OutputError, atomic_dir, to_csv
+from .._files import prepare_output, to_csv
 from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
 from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
@@ -71,18 +71,20 @@ def _plan(seeds: int, duration: float) -> list[RunSpec]:
     return specs
 
 
-def reproduce(out: Path, seeds: int = 10, jobs: int | None = None, duration: float = 10.0,
-              force: bool = False, quiet: bool = False, engine: str = "fast") -> dict[str, Any]:
-    """Run the study and write ``out`` in one move; returns the claims as dicts."""
-    if out.exists() and not force:  # before hours of runs, not after
-        raise OutputError(f"--out {str(out)!r} already exists (use --force to replace it)")
+def reproduce(out: str | Path, seeds: int = 10, jobs: int | None = None,
+              duration: float = 10.0, force: bool = False, quiet: bool = False,
+              engine: str = "fast", command: str = "") -> dict[str, Any]:
+    """Run the study and write ``out`` in one move; returns the claims as dicts.
+
+    The output location is checked, and its temporary directory made, before any run."""
     start = time.perf_counter()
     specs = plan(seeds, duration, engine)
-    progress = None if quiet else ProgressBar("reproduce")
-    results = run_all(specs, jobs, progress)
-    with atomic_dir(out, force) as tmp:
-        claims = _write(tmp, specs, results, seeds, duration, time.perf_counter() - start, jobs,
-                        quiet)
+    with prepare_output(out, force, "reproduce", command) as output:
+        progress = None if quiet else ProgressBar("reproduce")
+        results = run_all(specs, jobs, progress)
+        with output.writing() as tmp:
+            claims = _write(tmp, specs, results, seeds, duration, time.perf_counter() - start,
+                            jobs, quiet)
     return claims
 
 

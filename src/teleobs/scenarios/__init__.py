@@ -1,9 +1,12 @@
-"""Scenarios: the paper's presets, TOML files, validation and overrides."""
+"""Scenarios: the paper's presets, TOML files, validation, overrides and resource estimates."""
 
 from .config import Scenario
 from .io import (
+    RunEstimate,
     ScenarioError,
+    check_resources,
     dump_scenario,
+    estimate_run,
     load_scenario,
     override,
     parse_override,
@@ -14,6 +17,6 @@ from .io import (
     scenario_to_dict,
 )
 
-__all__ = ["Scenario", "ScenarioError", "dump_scenario", "load_scenario", "override",
-           "parse_override", "preset_ids", "preset_path", "scenario_from_dict", "scenario_keys",
-           "scenario_to_dict"]
+__all__ = ["RunEstimate", "Scenario", "ScenarioError", "check_resources", "dump_scenario",
+           "estimate_run", "load_scenario", "override", "parse_override", "preset_ids",
+           "preset_path", "scenario_from_dict", "scenario_keys", "scenario_to_dict"]

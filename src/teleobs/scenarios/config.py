@@ -236,10 +236,15 @@ class LimitsConfig:
                                   "positive")
     max_failed_samples: int = param(100, "-", "consecutive samples failing the innovation test "
                                     "that count as divergence", "int>0")
-    settle_window: float = param(1.0, "s", "final window judged for settling", "positive")
+    settle_window: float = param(1.0, "s", "final window judged for settling (at most "
+                                 "duration; the default judges the whole of a shorter run)",
+                                 "positive")
     settle_tolerance: float = param(0.03, "-", "a completed run is 'unsettled' when the mean "
                                     "of f_h − f̂_e over the final window exceeds this fraction "
                                     "of max |f_h| on an axis", "positive")
+    max_samples: int = param(5_000_000, "-", "most samples (duration / dt + 1) a run may "
+                             "have, checked before it starts; the paper's arm needs 680-760 "
+                             "bytes of memory a sample (5e6: about 4 GB)", "int>0")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -11,16 +11,32 @@ import dataclasses
 import difflib
 import json
 import math
+import os
+import re
+import stat
+import sys
 import tomllib
+import unicodedata
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import RobotConfig, Scenario, dimensions
+from .config import LimitsConfig, RobotConfig, Scenario, dimensions
 
-MAX_SAMPLES = 1e8  # a run's arrays must fit in memory (~21 signals × 2 × 8 bytes a sample)
+#: a scenario file is read up to this size (the presets are about 4 KiB)
+MAX_SCENARIO_BYTES = 1 << 20
+#: containers (tables, lists) nested in a scenario document; the deepest valid value, a full
+#: covariance matrix under ``eaob.master``, is 4 deep
+MAX_NESTING = 8
+#: dots in one dotted TOML key, looked for before tomllib parses (which takes time quadratic in
+#: them: 12 s for 30,000); no scenario key has more than 2
+MAX_KEY_DOTS = 64
+_SEGMENT = r"""(?:[A-Za-z0-9_-]++|"[^"\n]*+"|'[^'\n]*+')"""
+#: a dotted key (bare or quoted parts), matched in linear time: possessive, and starting only
+#: at the start of a bare word
+_DOTTED_KEY = re.compile(rf"(?<![A-Za-z0-9_-]){_SEGMENT}(?:[ \t]*+\.[ \t]*+{_SEGMENT})++")
 
 
 class ScenarioError(ValueError):
@@ -53,34 +69,135 @@ def preset_path(preset_id: str) -> Path:
 
 def load_scenario(ref: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
     """A preset id or a path to a TOML file, with optional ``{"dotted.key": value}`` overrides."""
-    path = Path(ref)
-    if str(ref).endswith(".toml") or path.is_file():
-        if not path.is_file():
-            raise ScenarioError(f"scenario file {str(ref)!r} does not exist")
-    else:
-        path = preset_path(str(ref))
+    path = _scenario_path(ref)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        raw = read_bounded(path, MAX_SCENARIO_BYTES)
+    except OSError as exc:
+        raise ScenarioError(f"{_show_path(path)}: cannot be read: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise ScenarioError(f"{_show_path(path)}: {exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{_show_path(path)}: cannot be read: not UTF-8 (byte "
+                            f"0x{raw[exc.start]:02x} at offset {exc.start})") from None
+    dots = _key_dots(text)
+    if dots > MAX_KEY_DOTS:
+        raise ScenarioError(f"{_show_path(path)}: a dotted key with {dots} dots, more than the "
+                            f"{MAX_KEY_DOTS} teleobs reads (no scenario key has more than 2)")
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot be read: {exc}") from None
+        raise ScenarioError(f"{_show_path(path)}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{_show_path(path)}: nested too deeply (a scenario value is at "
+                            f"most {MAX_NESTING} levels deep)") from None
+    except ValueError as exc:  # an integer beyond Python's int-string limit
+        raise ScenarioError(f"{_show_path(path)}: {_toml_value_error(exc)}") from None
     return scenario_from_dict(data, overrides)
 
 
+def _key_dots(text: str) -> int:
+    """The dots of the first dotted key in ``text`` with more than `MAX_KEY_DOTS` of them, or 0
+    (a quoted string that looks like one counts too: harmless, no scenario value is one)."""
+    for match in _DOTTED_KEY.finditer(text):
+        dots = match.group().count(".")
+        if dots > MAX_KEY_DOTS:
+            return dots
+    return 0
+
+
+def _scenario_path(ref: str | Path) -> Path:
+    """The file a scenario reference names: a ``.toml`` path, any other existing non-directory
+    path, or a preset id."""
+    path = Path(ref)
+    try:
+        exists, is_dir = path.exists(), path.is_dir()
+    except (OSError, ValueError):  # e.g. a NUL byte or a too-long name
+        exists = is_dir = False
+    if str(ref).endswith(".toml") or (exists and not is_dir):
+        if not exists:
+            raise ScenarioError(f"scenario file {str(ref)!r} does not exist")
+        return path
+    return preset_path(str(ref))
+
+
+def read_bounded(path: str | Path, limit: int) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them, read without ever
+    holding more than ``limit + 1``; a FIFO or device is refused without blocking. Raises
+    ``OSError``, or ``ValueError`` with the reason (not a regular file, too large)."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise ValueError(f"not a regular file ({_file_kind(mode)})")
+        chunks, size = [], 0
+        while size <= limit:
+            chunk = os.read(fd, min(1 << 16, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    finally:
+        os.close(fd)
+    if size > limit:
+        raise ValueError(f"larger than the {_bytes(limit)} limit")
+    return b"".join(chunks)
+
+
+def _file_kind(mode: int) -> str:
+    kinds = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"),
+             (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+             (stat.S_ISSOCK, "a socket"))
+    return next((name for test, name in kinds if test(mode)), "not a file")
+
+
+def _bytes(n: float) -> str:
+    """``n`` bytes for a message: ``1 MiB``, ``16 MiB``, ``3.4 GB``."""
+    if not math.isfinite(n):
+        return "unbounded bytes"
+    if n >= 1 << 20 and n % (1 << 20) == 0 and n < 1 << 30:
+        return f"{int(n) >> 20} MiB"
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            x = n / size
+            return f"{x:.0f} {unit}" if 10 <= x < 1e4 else f"{x:.2g} {unit}"
+    return f"{n:.0f} bytes"
+
+
+def _toml_value_error(exc: ValueError) -> str:
+    """Python's words for an integer beyond its int-string limit, without the advice to raise
+    the limit."""
+    text = str(exc).split(";")[0]
+    if "integer string conversion" in text:
+        return (f"an integer has more than {sys.get_int_max_str_digits()} digits "
+                "(no scenario value is that large)")
+    return text
+
+
 def scenario_from_dict(data: dict[str, Any], overrides: dict[str, Any] | None = None) -> Scenario:
-    """Validate a nested dict (as read from TOML) over the defaults and build a `Scenario`."""
+    """Validate a nested dict (as read from TOML) over the defaults and build a `Scenario`.
+
+    Nothing here recurses into user data before its nesting is known to be bounded, and a
+    dotted override key is checked against the known keys before any table is made for it.
+    """
+    overrides = overrides or {}
+    for key, value in overrides.items():
+        _check_key(key, value)
+        _check_nesting(value, key, key.count("."))
+    if not isinstance(data, dict):
+        raise ScenarioError(f"scenario = {_show(data)}: expected a table of keys")
+    _reject_unknown(data, Scenario, "")
+    _check_nesting(data, "", 0)
     data = _deep_copy(data)
-    for key, value in (overrides or {}).items():
+    for key, value in overrides.items():
         _set_dotted(data, key, value)
     _reject_unknown(data, Scenario, "")
     robot_data = data.get("robot", {})
     sc = _build(Scenario, data, "", _robot_dimensions(robot_data if isinstance(robot_data, dict)
                                                       else {}))
     _cross_check(sc)
-    if sc.duration / sc.dt > MAX_SAMPLES:
-        raise ScenarioError(f"duration = {sc.duration:g}: {sc.duration / sc.dt:.3g} samples at "
-                            f"dt = {sc.dt:g} s, more than the {MAX_SAMPLES:.0e} a run may hold")
+    check_resources(sc)
     return sc
 
 
@@ -101,51 +218,239 @@ def _robot_dimensions(robot: dict[str, Any]) -> dict[str, int]:
     if bool(name) == bool(urdf):
         raise ScenarioError(f"robot.kind = 'urdf': give exactly one of robot.name (panda, ur5) "
                             f"and robot.urdf (a file), got name = {name!r}, urdf = {urdf!r}")
-    from ..model.robots import urdf_arm  # Pinocchio is imported only for URDF robots
+    from ..model.robots import RobotError, urdf_arm  # Pinocchio only for URDF robots
 
     try:
         model, _ = urdf_arm(name, urdf, frame)
-    except (OSError, ValueError, RuntimeError) as exc:
-        key, value = ("robot.tool_frame", frame) if "frame" in str(exc) else ("robot.urdf", urdf)
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ScenarioError(f"{key} = {_show(value)}: {first}") from None
+    except RobotError as exc:
+        value = {"robot.tool_frame": frame, "robot.name": name}.get(exc.key, urdf)
+        raise ScenarioError(f"{exc.key} = {_show(value)}: {_first_line(exc)}") from None
+    except OSError as exc:
+        raise ScenarioError(f"robot.urdf = {_show(urdf)}: cannot be read: "
+                            f"{exc.strerror or exc}") from None
+    except Exception as exc:  # noqa: BLE001 - Pinocchio's own errors, whatever their type
+        raise ScenarioError(f"{'robot.urdf' if urdf else 'robot.name'} = {_show(urdf or name)}: "
+                            f"{_first_line(exc)}") from None
     return dimensions(model.nv, len(axes), 1, 3)
 
 
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 def _cross_check(sc: Scenario) -> None:
-    """Rules between keys (each message names the first key involved)."""
-    if sc.robot.kind == "planar2r":
-        for key, values in (("robot.theta", sc.robot.theta),
-                            ("robot.slave_theta", sc.robot.slave_theta)):
-            if any(v <= 0 for v in values):
-                raise ScenarioError(f"{key} = {_show(list(values))}: planar2r inertial "
-                                    "parameters must be > 0")
-        if sc.model.theta_scale <= 0:
-            raise ScenarioError(f"model.theta_scale = {sc.model.theta_scale:g}: must be > 0 for "
-                                "planar2r (θ̂ = 0 makes the mass matrix singular)")
-    elif sc.model.backend != "closed-form":
-        raise ScenarioError(f"model.backend = {sc.model.backend!r}: only for robot.kind = "
-                            "'planar2r' (URDF robots always use Pinocchio)")
-    if sc.environment.kind == "wall" and not np.linalg.norm(sc.environment.normal) > 0:
-        raise ScenarioError(f"environment.normal = {_show(list(sc.environment.normal))}: a "
-                            "wall needs a non-zero normal")
+    """Rules between keys (each message names the first key involved, then the other)."""
+    if sc.duration < sc.dt:
+        raise ScenarioError(f"duration = {sc.duration:g}: shorter than one sample period "
+                            f"(dt = {sc.dt:g} s)")
+    window = sc.limits.settle_window
+    # the default window judges the whole of a shorter run; a window asked for must fit
+    if window > sc.duration and window != LimitsConfig().settle_window:
+        raise ScenarioError(f"limits.settle_window = {window:g}: longer than the run "
+                            f"(duration = {sc.duration:g} s)")
+    _robot_cross_check(sc)
+    _environment_cross_check(sc)
     if sc.sensor.outlier_probability > 0 and sc.sensor.noise_variance == 0:
         raise ScenarioError(f"sensor.outlier_probability = {sc.sensor.outlier_probability:g}: "
                             "outliers are measured in noise standard deviations; set "
                             "sensor.noise_variance > 0")
 
 
+def _only_for(key: str, value: Any, kind: str) -> ScenarioError:
+    return ScenarioError(f"{key} = {_show(value)}: only for robot.kind = {kind!r}")
+
+
+def _robot_cross_check(sc: Scenario) -> None:
+    """Keys of one robot kind given for the other."""
+    r, default = sc.robot, RobotConfig()
+    if r.kind == "urdf":
+        if r.link_lengths != default.link_lengths:
+            raise _only_for("robot.link_lengths", list(r.link_lengths), "planar2r")
+        if sc.model.backend != "closed-form":
+            raise ScenarioError(f"model.backend = {sc.model.backend!r}: only for robot.kind = "
+                                "'planar2r' (URDF robots always use Pinocchio)")
+        return
+    for key in ("name", "urdf", "tool_frame"):
+        if getattr(r, key):
+            raise _only_for(f"robot.{key}", getattr(r, key), "urdf")
+    if r.task_axes != default.task_axes:
+        raise _only_for("robot.task_axes", list(r.task_axes), "urdf")
+    if any(r.payload_offset):
+        raise _only_for("robot.payload_offset", list(r.payload_offset), "urdf")
+    for key, values in (("robot.theta", r.theta), ("robot.slave_theta", r.slave_theta)):
+        if any(v <= 0 for v in values):
+            raise ScenarioError(f"{key} = {_show(list(values))}: planar2r inertial "
+                                "parameters must be > 0")
+    if sc.model.theta_scale <= 0:
+        raise ScenarioError(f"model.theta_scale = {sc.model.theta_scale:g}: must be > 0 for "
+                            "planar2r (θ̂ = 0 makes the mass matrix singular)")
+
+
+def _environment_cross_check(sc: Scenario) -> None:
+    """A wall needs a usable normal; a spring has none."""
+    e = sc.environment
+    if e.kind == "wall":
+        with np.errstate(over="ignore"):
+            norm = float(np.linalg.norm(e.normal)) if e.normal else 0.0
+        if not 0.0 < norm < math.inf:
+            raise ScenarioError(f"environment.normal = {_show(list(e.normal))}: a wall needs a "
+                                "non-zero, finite normal")
+    elif e.normal:
+        raise ScenarioError(f"environment.normal = {_show(list(e.normal))}: only for "
+                            "environment.kind = 'wall' (environment.kind = 'spring' acts on "
+                            "every axis)")
+
+
+# -- resources -----------------------------------------------------------------------------
+
+#: floats a sample in the record, per signal of `teleobs.simulation.trajectory.SIGNALS` and
+#: in its order: "1" one, "n" joints, "m" task axes, "p" inertial parameters, "2" the
+#: [master, slave] pair (tests hold this against a real run's arrays)
+RECORD_WIDTHS = {
+    "t": "1", "q_m": "n", "v_m": "n", "q_s": "n", "v_s": "n", "y_m": "n", "y_s": "n",
+    "q_m_hat": "n", "v_m_hat": "n", "q_s_hat": "n", "v_s_hat": "n", "z_m": "m", "z_s": "m",
+    "f_h": "m", "f_e": "m", "f_h_hat": "m", "f_e_hat": "m", "theta_m_hat": "p",
+    "theta_s_hat": "p", "tau_m": "n", "tau_s": "n", "sample_status": "2",
+}
+#: a teleobs process before its first sample (measured: 172 MiB for `teleobs run`)
+BASE_BYTES = 200e6
+FLOAT_BYTES = 8
+
+
+@dataclasses.dataclass(frozen=True)
+class RunEstimate:
+    """What a run of a scenario needs: ``samples`` (``duration / dt`` + 1), ``floats`` per
+    sample in memory at the peak, ``memory_bytes`` at the peak (process included) and
+    ``output_bytes``, the uncompressed size of ``trajectory.npz`` (compression saves 20-60%)."""
+
+    samples: float
+    record_width: int
+    floats: int
+    memory_bytes: float
+    output_bytes: float
+
+
+def record_width(n: int, m: int, p: int) -> int:
+    """Floats a sample in the record of a run with ``n`` joints, ``m`` task axes and ``p``
+    inertial parameters (`RECORD_WIDTHS`)."""
+    sizes = {"1": 1, "2": 2, "n": n, "m": m, "p": p}
+    return sum(sizes[w] for w in RECORD_WIDTHS.values())
+
+
+def estimate_run(sc: Scenario, samples: float | None = None) -> RunEstimate:
+    """The memory and output size of a run of ``sc`` (of ``samples`` samples if given).
+
+    The readable loop holds the record (`record_width` floats a sample). The compiled loop
+    (the paper's arm with a spring) holds it twice at its peak: its own record (no ``t``) and
+    the trajectory's copy, plus its noise draws (2n a sample, with sensor noise) and fault
+    draws (6, with dropout or outliers). Measured: 678 bytes a sample for `paper/nominal`
+    (85 floats predicted) and 759 for `paper/both` with dropout (95), `teleobs run` with
+    duration = 1000 and 2000 under ``/usr/bin/time -v``.
+    """
+    n, m, p = len(sc.robot.q0), len(sc.operator.amplitude), len(sc.robot.theta)
+    if samples is None:
+        ratio = sc.duration / sc.dt
+        samples = float(math.floor(ratio + 1e-9) + 1) if math.isfinite(ratio) else math.inf
+    width = record_width(n, m, p)
+    floats = width
+    if _compiled(sc):
+        se = sc.sensor
+        floats = (width - 1) + width + (2 * n if se.noise_variance > 0 else 0) + (
+            6 if se.dropout > 0 or se.outlier_probability > 0 else 0)
+    return RunEstimate(samples, width, floats, BASE_BYTES + samples * floats * FLOAT_BYTES,
+                       samples * width * FLOAT_BYTES)
+
+
+def _compiled(sc: Scenario) -> bool:
+    """Whether the compiled loop can run ``sc`` (as `teleobs.simulation.runner.compiled`)."""
+    from ..simulation.runner import compiled  # at call time: simulation imports scenarios
+
+    return compiled(sc)
+
+
+def check_resources(sc: Scenario) -> None:
+    """Refuse a run longer than ``limits.max_samples`` samples, or one whose estimated memory
+    (`estimate_run`) is more than this machine has, before it starts."""
+    need = estimate_run(sc)
+    limit = sc.limits.max_samples
+    where = (f"duration = {sc.duration:g}: {need.samples:.3g} samples at dt = {sc.dt:g} s need "
+             f"about {_bytes(need.memory_bytes)} of memory")
+    if need.samples > limit:
+        allowed = estimate_run(sc, float(limit)).memory_bytes
+        raise ScenarioError(f"{where} (limits.max_samples = {limit} allows about "
+                            f"{_bytes(allowed)})")
+    total = _physical_memory()
+    if total is not None and need.memory_bytes > total:
+        raise ScenarioError(f"{where}, more than this machine's {_bytes(total)}")
+
+
+def _physical_memory() -> float | None:
+    """Bytes of RAM of this machine, or None where the system does not say."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
 def parse_override(text: str) -> tuple[str, Any]:
-    """``"a.b=VALUE"``, VALUE in TOML syntax (``[1.5, 1.0]``, ``2e-3``, ``true``) or bare text."""
+    """``"a.b=VALUE"``, VALUE in TOML syntax (``[1.5, 1.0]``, ``2e-3``, ``true``) or bare text.
+
+    One ``--set`` holds one key: text with a control character (a newline could smuggle in a
+    second TOML line) or a byte that is not UTF-8 is refused, and so is a key that is not a
+    scenario key."""
     key, sep, raw = text.partition("=")
     key, raw = key.strip(), raw.strip()
     if not sep or not key:
-        raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. environment.stiffness=10")
+        raise ScenarioError(f"--set {_show(text)}: expected KEY=VALUE, e.g. "
+                            "environment.stiffness=10")
+    bad = bad_character(text)
+    if bad is not None:
+        hint = " (one --set holds one KEY=VALUE)" if any(c in text for c in _LINE_BREAKS) else ""
+        raise ScenarioError(f"{_key_text(key)} = {_show(raw)}: {bad}{hint}")
+    dots = _key_dots(raw)
+    if dots > MAX_KEY_DOTS:
+        raise ScenarioError(f"{_key_text(key)} = {_show(raw)}: a dotted key with {dots} dots, "
+                            f"more than the {MAX_KEY_DOTS} teleobs reads")
     try:
-        value = tomllib.loads(f"v = {raw}")["v"]
+        doc = tomllib.loads(f"v = {raw}")
     except tomllib.TOMLDecodeError:
-        value = raw
-    return key, value
+        doc = {"v": raw}  # a bare word is a string
+    except RecursionError:
+        raise ScenarioError(f"{_key_text(key)} = {_show(raw)}: nested too deeply (a scenario "
+                            f"value is at most {MAX_NESTING} levels deep)") from None
+    except ValueError as exc:  # an integer beyond Python's int-string limit
+        raise ScenarioError(f"{_key_text(key)} = {_show(raw)}: {_toml_value_error(exc)}"
+                            ) from None
+    if list(doc) != ["v"]:
+        raise ScenarioError(f"{_key_text(key)} = {_show(raw)}: holds more than one value (one "
+                            "--set holds one KEY=VALUE)")
+    _check_key(key, doc["v"])
+    return key, doc["v"]
+
+
+def bad_character(text: str) -> str | None:
+    """Why ``text`` cannot be a scenario string, or None: a control character (Unicode
+    category Cc: newline, tab, DEL, ESC, NUL ...), a line or paragraph separator, or a lone
+    surrogate (how Python hands over a command-line byte that is not UTF-8)."""
+    for ch in text:
+        category = unicodedata.category(ch)
+        if category == "Cs":
+            code = ord(ch)
+            if 0xDC80 <= code <= 0xDCFF:  # surrogateescape's stand-in for a byte
+                return f"byte 0x{code - 0xDC00:02x} is not valid UTF-8"
+            return f"lone surrogate U+{code:04X} is not a character"
+        if category in ("Zl", "Zp"):
+            return f"{unicodedata.name(ch).lower()} U+{ord(ch):04X} is not allowed"
+        if category == "Cc":
+            name = _CONTROL_NAMES.get(ch, "")
+            return f"control character U+{ord(ch):04X}{f' ({name})' if name else ''} is not allowed"
+    return None
+
+
+_LINE_BREAKS = "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"  # where str.splitlines breaks
+_CONTROL_NAMES = {"\n": "line feed", "\r": "carriage return", "\t": "tab", "\x00": "NUL",
+                  "\x1b": "escape", "\x7f": "delete"}
 
 
 # -- writing -------------------------------------------------------------------------------
@@ -252,6 +557,9 @@ def check_value(key: str, value: Any, meta: Any, dims: dict[str, int], default: 
     if check in ("text", "choice"):
         if not isinstance(value, str):
             raise fail("expected a string")
+        bad = bad_character(value)
+        if bad is not None:  # it would break a line of output, or scenario.toml
+            raise fail(bad)
         if check == "choice" and value not in meta["choices"]:
             raise fail(f"expected one of {', '.join(meta['choices'])}"
                        f"{_suggest(value, list(meta['choices']))}")
@@ -302,7 +610,10 @@ def _default_fits(key: str, default: Any, meta: Any, dims: dict[str, int]) -> No
 def _number(value: Any, check: str, fail: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise fail("expected a number")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range, e.g. 10**400
+        raise fail("too large: an integer beyond the range of a number (1.8e308)") from None
     if not math.isfinite(x):
         raise fail("must be finite")
     if check == "positive" and not x > 0:
@@ -342,16 +653,79 @@ def _covariance(value: Any, size: int, sym: str, check: str, fail: Any) -> Any:
 
 
 def _reject_unknown(data: dict[str, Any], cls: type, prefix: str) -> None:
+    """Refuse keys that are not fields (recursing only into known sections)."""
     fields = {f.name: f for f in dataclasses.fields(cls)}
     defaults = cls()
     for key, value in data.items():
         if key not in fields:
             valid = [prefix + k for k in fields]
-            raise ScenarioError(f"{prefix}{key} = {_show(value)}: unknown key"
-                                f"{_suggest(prefix + key, valid)}")
+            raise ScenarioError(f"{_key_text(prefix + str(key))} = {_show(value)}: unknown key"
+                                f"{_suggest(prefix + str(key), valid)}")
         default = getattr(defaults, key)
         if dataclasses.is_dataclass(default) and isinstance(value, dict):
             _reject_unknown(value, type(default), f"{prefix}{key}.")
+
+
+def _check_key(key: str, value: Any) -> None:
+    """Refuse a dotted key that is not a scenario key, segment by segment, so that a key of
+    any length costs no more than the few levels a scenario has."""
+    cls: type | None = Scenario
+    for i, part in enumerate(key.split(".")):
+        prefix = ".".join(key.split(".", i)[:i])
+        if cls is None:  # a value was reached, and the key goes on
+            raise ScenarioError(f"{_key_text(key)} = {_show(value)}: unknown key ({prefix} is "
+                                "a value, not a section)")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        if part not in fields:
+            here = f"{prefix}.{part}" if prefix else part
+            valid = [f"{prefix}.{k}" if prefix else k for k in fields]
+            where = "" if here == key else f": no section {_key_text(here)!r}"
+            raise ScenarioError(f"{_key_text(key)} = {_show(value)}: unknown key{where}"
+                                f"{_suggest(here, valid)}")
+        default = getattr(cls(), part)
+        cls = type(default) if dataclasses.is_dataclass(default) else None
+
+
+def _section_of(key: str) -> type | None:
+    """The dataclass of section ``key`` ("" for the whole scenario), or None for a value or an
+    unknown key."""
+    cls: type = Scenario
+    for part in key.split(".") if key else []:
+        names = {f.name for f in dataclasses.fields(cls)}
+        default = getattr(cls(), part) if part in names else None
+        if not dataclasses.is_dataclass(default):
+            return None
+        cls = type(default)
+    return cls
+
+
+def _check_nesting(value: Any, key: str, level: int) -> None:
+    """Refuse a value nested deeper than `MAX_NESTING` containers in all (``level``: the tables
+    above it), naming the deepest known key on the way; iterative, so that no depth of user
+    data can exhaust the stack."""
+    if isinstance(value, dict) and _section_of(key) is not None:
+        for k, v in value.items():
+            _check_nesting(v, f"{key}.{k}" if key else str(k), level + (1 if key else 0))
+        return
+    if level + _depth(value, MAX_NESTING) > MAX_NESTING:
+        raise ScenarioError(f"{_key_text(key)} = (nested more than {MAX_NESTING} levels): no "
+                            "scenario value is nested that deeply")
+
+
+def _depth(value: Any, limit: int) -> int:
+    """How many containers (dicts, lists, tuples) are nested in ``value``, counted up to
+    ``limit + 1``."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, dict | list | tuple):
+            depth += 1
+            deepest = max(deepest, depth)
+            if deepest > limit:
+                return deepest
+            stack.extend((child, depth) for child in
+                         (item.values() if isinstance(item, dict) else item))
+    return deepest
 
 
 def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
@@ -380,10 +754,34 @@ def _suggest(word: str, options: list[str]) -> str:
 
 
 def _show(value: Any) -> str:
-    text = repr(value) if isinstance(value, str) else str(value)
+    """``value`` for a one-line message: at most 60 characters, strings quoted and escaped,
+    and no attempt to print what cannot be (very deep nesting, a huge integer)."""
+    if _depth(value, MAX_NESTING) > MAX_NESTING:
+        return f"(nested more than {MAX_NESTING} levels)"
+    if isinstance(value, int) and value.bit_length() > 256:
+        return f"(an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits)"
+    try:
+        text = repr(value) if isinstance(value, str) else str(value)
+    except ValueError:  # an integer inside a list beyond the int-string limit
+        return "(a value holding an integer too large to print)"
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-__all__ = ["ScenarioError", "check_value", "dump_scenario", "load_scenario", "override",
-           "parse_override", "preset_ids", "preset_path", "scenario_from_dict",
-           "scenario_keys", "scenario_to_dict"]
+def _key_text(key: str) -> str:
+    """A dotted key for a message: as typed when it is plain, escaped when it holds anything
+    unprintable, and at most 60 characters."""
+    text = key if key.isascii() and key.isprintable() else repr(key)[1:-1]
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _show_path(path: Path) -> str:
+    """A file path for a message (escaped when unprintable)."""
+    text = str(path)
+    return text if text.isprintable() else repr(text)
+
+
+__all__ = ["MAX_NESTING", "MAX_SCENARIO_BYTES", "RECORD_WIDTHS", "RunEstimate", "ScenarioError",
+           "bad_character", "check_resources", "check_value", "dump_scenario", "estimate_run",
+           "load_scenario", "override", "parse_override", "preset_ids", "preset_path",
+           "read_bounded", "record_width", "scenario_from_dict", "scenario_keys",
+           "scenario_to_dict"]

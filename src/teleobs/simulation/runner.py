@@ -165,10 +165,8 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
     if engine == "fast" and system is None and compiled(sc):
         from ..fast import run_fast
 
-        try:
-            arrays, status, t_div, reason, covariance = run_fast(sc)
-        except Exception:  # noqa: BLE001 - e.g. a singular solve: let the reference say why
-            return simulate(sc, system=system, engine="reference")
+        # no fallback: numerical trouble is a divergence there too, anything else a bug
+        arrays, status, t_div, reason, covariance = run_fast(sc)
         return _finish(sc, arrays, status, t_div, reason, covariance)
     if system is None:
         # not covered by the compiled loop: the readable loop, with the EAOB's filter

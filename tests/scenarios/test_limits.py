@@ -1,0 +1,126 @@
+"""Resource limits checked before a run starts: the memory estimate against the real record and
+the real peak, `limits.max_samples`, and the machine's memory."""
+
+import re
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from teleobs.scenarios import ScenarioError, estimate_run, load_scenario
+from teleobs.scenarios import io as scenario_io
+from teleobs.simulation import simulate
+from teleobs.simulation.trajectory import SIGNALS
+
+SHORT = {"duration": 0.05}
+CASES = [("paper/nominal", {}, "fast"), ("paper/both", {"sensor.dropout": 0.1}, "fast"),
+         ("paper/noise", {"observer": "nicosia"}, "reference"), ("panda/payload", {}, "fast")]
+
+
+def test_the_widths_name_every_signal_in_order():
+    assert list(scenario_io.RECORD_WIDTHS) == list(SIGNALS)
+
+
+@pytest.mark.parametrize("pid, changes, engine", CASES, ids=[c[0] for c in CASES])
+def test_the_record_width_is_the_real_records(pid, changes, engine):
+    sc = load_scenario(pid, {**SHORT, **changes})
+    traj = simulate(sc, engine=engine)
+    per_sample = sum(getattr(traj, name).size for name in SIGNALS) / traj.n_steps
+    assert per_sample == estimate_run(sc).record_width
+    assert traj.n_steps == estimate_run(sc).samples
+
+
+@pytest.mark.parametrize("changes", [{}, {"sensor.noise_variance": 1e-5},
+                                     {"sensor.noise_variance": 1e-5, "sensor.dropout": 0.1}])
+def test_the_compiled_engine_is_counted_with_its_draws(changes):
+    """The compiled loop's peak: its record, the trajectory's copy, and every input array with
+    a row per sample (the noise and fault draws)."""
+    from teleobs.fast import arrays_of
+    from teleobs.fast.loop import N_SIG
+
+    sc = load_scenario("paper/nominal", {**SHORT, **changes})
+    args = arrays_of(sc)
+    n_steps = args[0]
+    draws = sum(a.size for a in args if isinstance(a, np.ndarray) and a.ndim
+                and a.shape[0] == n_steps) / n_steps
+    est = estimate_run(sc)
+    assert est.floats == N_SIG * 2 + est.record_width + draws
+    assert est.memory_bytes == scenario_io.BASE_BYTES + est.samples * est.floats * 8
+
+
+def _limit_memory():
+    """In the child: at most 6 GB of address space, so that a run the check let through fails
+    at once instead of taking the machine's memory."""
+    resource.setrlimit(resource.RLIMIT_AS, (6 << 30, 6 << 30))
+
+
+def test_a_run_of_1e5_s_is_refused_before_it_starts_with_the_memory_it_needs(tmp_path):
+    out = tmp_path / "out"
+    start = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "teleobs.cli", "run", "paper/nominal", "--set",
+                           "duration=1e5", "--out", str(out)], capture_output=True, text=True,
+                          timeout=120, preexec_fn=_limit_memory)
+    assert time.monotonic() - start < 30  # the run itself would take 15 minutes
+    assert proc.returncode == 2 and proc.stdout == "", proc.stderr
+    err = proc.stderr.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    match = re.fullmatch(r"teleobs: error: duration = 100000: 1e\+08 samples at dt = 0\.001 s "
+                         r"need about (\d+) GB of memory \(limits\.max_samples = 5000000 allows "
+                         r"about (\d+\.\d) GB\)", err)
+    assert match, err
+    need = estimate_run(load_scenario("paper/nominal", {"duration": 100.0})).floats * 8 * 1e8
+    assert abs(float(match[1]) * 1e9 - need) < 1e9  # the estimate's figure, in GB
+    assert 3.0 < float(match[2]) < 4.0
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_limits_max_samples_can_be_raised():
+    with pytest.raises(ScenarioError, match=r"^duration = 6000: 6e\+06 samples .*limits\."
+                                            r"max_samples = 5000000 allows"):
+        load_scenario("paper/nominal", {"duration": 6000.0})
+    sc = load_scenario("paper/nominal", {"duration": 6000.0, "limits.max_samples": 10_000_000})
+    assert sc.limits.max_samples == 10_000_000
+
+
+def test_a_run_needing_more_memory_than_the_machine_has_is_refused(monkeypatch):
+    monkeypatch.setattr(scenario_io, "_physical_memory", lambda: 8e9)
+    changes = {"duration": 2e4, "limits.max_samples": 10**9}
+    with pytest.raises(ScenarioError, match=r"^duration = 20000: 2e\+07 samples .* need about "
+                                            r"14 GB of memory, more than this machine's 8 GB$"):
+        load_scenario("paper/nominal", changes)
+    monkeypatch.setattr(scenario_io, "_physical_memory", lambda: 64e9)
+    assert load_scenario("paper/nominal", changes).duration == 2e4
+
+
+MAXRSS = ("import resource, sys; from teleobs.cli import main; rc = main(sys.argv[1:]); "
+          "print('maxrss', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(rc)")
+
+
+def _peak(tmp_path, duration):
+    """Peak RSS (bytes) of `teleobs run paper/both` with dropout, and its trajectory's size."""
+    out = tmp_path / f"run-{duration}"
+    proc = subprocess.run([sys.executable, "-c", MAXRSS, "run", "paper/both", "--set",
+                           f"duration={duration}", "--set", "sensor.dropout=0.1", "--out",
+                           str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    kib = int(proc.stdout.split("maxrss")[-1])
+    return kib * 1024, (out / "trajectory.npz").stat().st_size
+
+
+@pytest.mark.slow
+def test_the_estimate_is_the_measured_peak(tmp_path):
+    """Two runs 400,000 samples apart: their peaks differ by the estimate's bytes a sample
+    (within 10%), the estimate is not below either peak, and the output is within its bound."""
+    small, large = 100.0, 500.0
+    (peak_s, _), (peak_l, size_l) = _peak(tmp_path, small), _peak(tmp_path, large)
+    sc = load_scenario("paper/both", {"duration": large, "sensor.dropout": 0.1})
+    est_l = estimate_run(sc)
+    est_s = estimate_run(sc, samples=small / sc.dt + 1)
+    per_sample = (peak_l - peak_s) / (est_l.samples - est_s.samples)
+    assert per_sample == pytest.approx(est_l.floats * 8, rel=0.1)
+    assert est_l.memory_bytes >= peak_l and est_s.memory_bytes >= peak_s
+    assert est_l.memory_bytes < 1.25 * peak_l
+    assert size_l <= est_l.output_bytes

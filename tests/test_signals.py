@@ -1,0 +1,245 @@
+"""Ctrl-C and SIGTERM are honoured everywhere: inside the compiled loop, in sweeps with one or two
+workers, while the worker pool starts, and after the parent is killed outright; exit 130 within
+1 s, one line, no traceback, no process left behind."""
+
+import _thread
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import teleobs
+from teleobs import fast
+from teleobs.simulation import simulate
+
+TRIES = 20  # per situation and signal
+# the first ~0.2 s are the Python interpreter's own start-up (site packages, before any teleobs
+# code runs), where a signal has its default effect; the tries start after it
+
+
+def _start(args, cwd, **kw):
+    # a session of its own: every process it starts carries its PID as the session id
+    return subprocess.Popen([sys.executable, "-m", "teleobs", *args], cwd=cwd,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, **kw)
+
+
+def _session(sid):
+    """PIDs of the live processes of session ``sid`` (zombies excluded)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if int(fields[3]) == sid and fields[0] != "Z":
+            pids.append(int(d.name))
+    return pids
+
+
+def _alive(pid):
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _leftovers(sid, wait=2.0):
+    end = time.monotonic() + wait
+    while _session(sid) and time.monotonic() < end:
+        time.sleep(0.05)
+    return _session(sid)
+
+
+def _interrupt(args, cwd, delay, signum):
+    """Start ``teleobs args``, send ``signum`` after ``delay`` s; ``(returncode, seconds from the
+    signal to the exit, stderr, leftover PIDs)``, or None if it finished first."""
+    proc = _start(args, cwd)
+    time.sleep(delay)
+    if proc.poll() is not None:
+        proc.communicate()
+        return None
+    sent = time.monotonic()
+    proc.send_signal(signum)
+    try:
+        proc.wait(timeout=30)
+    finally:
+        took = time.monotonic() - sent
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    _, err = proc.communicate()
+    left = _leftovers(proc.pid)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    return proc.returncode, took, err, left
+
+
+def _check_tries(args, tmp_path, delays, tag):
+    tried, slowest = 0, 0.0
+    for i, delay in enumerate(delays):
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            cwd = tmp_path / f"{tag}-{i}-{int(signum)}"
+            cwd.mkdir()
+            res = _interrupt(args, cwd, delay, signum)
+            if res is None:
+                continue
+            tried += 1
+            rc, took, err, left = res
+            slowest = max(slowest, took)
+            what = f"{signum!r} after {delay:.2f} s"
+            assert rc == 130, f"{what}: exit {rc}, stderr {err!r}"
+            assert took < 1.0, f"{what}: took {took:.2f} s to exit"
+            assert "Traceback" not in err and len(err.strip().splitlines()) == 1, (what, err)
+            assert left == [], f"{what}: processes left behind {left}"
+            # nothing but an interrupted sweep's DIR.partial
+            assert {p.name for p in cwd.iterdir()} <= {"out.partial"}, (what, list(cwd.iterdir()))
+    assert tried >= TRIES * 2 * 0.9  # the delays are chosen to land before the end
+    print(f"{tag}: {tried} tries, slowest exit {slowest:.3f} s after the signal")
+
+
+@pytest.fixture(scope="module")
+def warm():
+    # the compiled engine in the cache, so that a try does not wait for a compile
+    simulate(teleobs.load_scenario("paper/nominal", {"duration": 0.01}))
+
+
+@pytest.mark.slow
+def test_signals_inside_a_long_compiled_run(tmp_path, warm):
+    delays = np.random.default_rng(1).uniform(0.4, 3.0, TRIES)
+    _check_tries(["run", "paper/nominal", "--set", "duration=2000", "--out", "out"], tmp_path,
+                 delays, "run")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_signals_during_a_sweep(tmp_path, warm, jobs):
+    delays = np.random.default_rng(2).uniform(0.4, 3.0, TRIES)
+    _check_tries(["sweep", "paper/nominal", "--seeds", "8", "--set", "duration=200", "--jobs",
+                  jobs, "--out", "out"], tmp_path, delays, f"sweep{jobs}")
+
+
+@pytest.mark.slow
+def test_signals_while_the_pool_starts(tmp_path, warm):
+    # the pool starts after the imports, the validation and a short warm-up run (~1 s)
+    delays = np.random.default_rng(3).uniform(0.5, 1.6, TRIES)
+    _check_tries(["sweep", "paper/nominal", "--seeds", "4", "--set", "duration=200", "--jobs",
+                  "2", "--out", "out"], tmp_path, delays, "pool")
+
+
+POOL_START = """
+import os, signal, sys
+import multiprocessing.process as mp
+from teleobs.__main__ import main
+
+real = mp.BaseProcess.start
+def start(self):
+    real(self)
+    print("worker", self.pid, file=sys.stderr, flush=True)
+    if self.name.endswith("-1"):  # the pool's first worker has started, the second has not
+        os.kill(os.getpid(), signal.{sig})
+mp.BaseProcess.start = start
+sys.argv = ["teleobs", "sweep", "paper/nominal", "--seeds", "4", "--set", "duration=100",
+            "--jobs", "2", "--out", "out"]
+sys.exit(main())
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signal_inside_pool_start_up_stops_every_worker(tmp_path, warm, sig):
+    proc = subprocess.run([sys.executable, "-c", POOL_START.format(sig=sig)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120, start_new_session=True)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 130, proc.stderr
+    # the pool is started whole (the signal waits), then stopped: no worker is left running
+    workers = [int(line.split()[1]) for line in lines if line.startswith("worker ")]
+    assert len(workers) == 2 and len(lines) == 3 and "interrupted" in lines[-1], lines
+    for pid in workers:
+        assert not _alive(pid), f"worker {pid} left running"
+    assert {p.name for p in tmp_path.iterdir()} <= {"out.partial"}
+
+
+def test_more_jobs_than_cores_is_refused(tmp_path, capsys):
+    from teleobs.batch.jobs import available_cores
+    from teleobs.cli import main
+
+    code = main(["sweep", "paper/nominal", "--seeds", "2", "--jobs",
+                 str(available_cores() + 1), "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--jobs" in err[0] and "cores" in err[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_workers_end_with_a_killed_parent(tmp_path, warm):
+    proc = _start(["sweep", "paper/nominal", "--seeds", "6", "--set", "duration=200", "--jobs",
+                   "2", "--out", "out"], tmp_path)
+    end = time.monotonic() + 60
+    while len(_session(proc.pid)) < 3 and time.monotonic() < end:  # parent and two workers
+        time.sleep(0.05)
+    time.sleep(0.5)
+    assert len(_session(proc.pid)) == 3
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    left = _leftovers(proc.pid, wait=3.0)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    _, err = proc.communicate()
+    assert left == [] and "Traceback" not in err and "BrokenPipe" not in err
+
+
+def test_an_interruption_stops_the_compiled_loop_thread(warm):
+    sc = teleobs.load_scenario("paper/nominal", {"duration": 3000.0})
+    threading.Timer(0.5, _thread.interrupt_main).start()
+    start = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        simulate(sc)
+    assert time.monotonic() - start < 5.0  # a whole run takes minutes
+    time.sleep(0.2)
+    assert not [t for t in threading.enumerate() if t.name == "teleobs-fast"]
+
+
+def test_a_bug_in_the_compiled_engine_is_not_answered_by_the_readable_one(monkeypatch, warm):
+    def broken(*args):
+        raise IndexError("a bug")
+
+    monkeypatch.setattr(fast, "run", broken)
+    sc = teleobs.load_scenario("paper/nominal", {"duration": 0.1})
+    with pytest.raises(IndexError, match="a bug"):
+        simulate(sc, engine="fast")
+    assert simulate(sc, engine="reference").status != "diverged"  # the reference is untouched
+
+
+def test_numerical_trouble_in_the_compiled_loop_is_a_divergence(monkeypatch, warm):
+    real = fast.run
+
+    def blows_up(rec, ctrl, *args):
+        k, *_ = real(rec, ctrl, *args)  # a real run fills the record; then sample 37 fails
+        ctrl[1] = 37
+        raise ZeroDivisionError("division by zero")
+
+    monkeypatch.setattr(fast, "run", blows_up)
+    sc = teleobs.load_scenario("paper/nominal", {"duration": 0.1})
+    traj = simulate(sc, engine="fast")
+    assert traj.status == "diverged" and traj.t_diverged == pytest.approx(0.037)
+    assert traj.reason == "ZeroDivisionError: division by zero"
+    assert traj.t.shape == (37,) and traj.f_e_hat.shape == (37, 2)
+    ref = simulate(sc, engine="reference")
+    np.testing.assert_allclose(traj.f_e_hat, ref.f_e_hat[:37], rtol=0, atol=1e-9)
+
+
+def test_the_quantiser_of_both_engines_agrees_on_a_tiny_step(warm):
+    # math.floor in the compiled loop overflowed int64: diverged there, ok in the reference
+    sc = teleobs.load_scenario("paper/nominal", {"duration": 0.5, "sensor.resolution": 1e-20})
+    a, b = simulate(sc, engine="fast"), simulate(sc, engine="reference")
+    assert a.status == b.status and a.t.shape == b.t.shape
+    np.testing.assert_allclose(a.y_s, b.y_s, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.f_e_hat, b.f_e_hat, rtol=0, atol=1e-8)
