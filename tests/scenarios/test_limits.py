@@ -95,8 +95,11 @@ def test_a_run_needing_more_memory_than_the_machine_has_is_refused(monkeypatch):
     assert load_scenario("paper/nominal", changes).duration == 2e4
 
 
-MAXRSS = ("import resource, sys; from teleobs.cli import main; rc = main(sys.argv[1:]); "
-          "print('maxrss', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(rc)")
+# VmHWM, the peak of this process's own memory: getrusage's ru_maxrss would also count the
+# parent's before exec (subprocess uses vfork), i.e. the whole test session's
+MAXRSS = ("import re, sys; from teleobs.cli import main; rc = main(sys.argv[1:]); "
+          "hwm = re.search(r'VmHWM:\\s+(\\d+) kB', open('/proc/self/status').read()).group(1); "
+          "print('maxrss', hwm); sys.exit(rc)")
 
 
 def _peak(tmp_path, duration):
