@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_checks import one_error_line
 
 import teleobs.bench
 import teleobs.cli
@@ -35,16 +36,6 @@ def _tree(root: Path) -> dict[str, bytes | None]:
             rel = str(p.relative_to(root))
             out[rel] = None if p.is_dir() or p.is_symlink() else p.read_bytes()
     return out
-
-
-def _one_error_line(err: str, *names: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("teleobs: error: "), err
-    for name in names:
-        assert name in lines[0], (name, lines[0])
-    assert "Traceback" not in err
-    return lines[0]
 
 
 @pytest.fixture
@@ -77,7 +68,7 @@ def test_the_users_files_survive_dot_and_dotdot(work, capsys, no_simulation, out
     before = _tree(work.parents[1])
     code = main([*RUN, "--out", out, *(["--force"] if force else [])])
     assert code == 2
-    _one_error_line(capsys.readouterr().err, f"--out = {out!r}")
+    one_error_line(capsys.readouterr().err, f"--out = {out!r}")
     assert _tree(work.parents[1]) == before
 
 
@@ -87,7 +78,7 @@ def test_the_working_directory_and_its_parents_are_refused(work, capsys, no_simu
                      (str(work.parent), "contains the working directory"),
                      ("/", "root")]:
         assert main([*RUN, "--out", out, "--force"]) == 2
-        _one_error_line(capsys.readouterr().err, f"--out = {out!r}", why)
+        one_error_line(capsys.readouterr().err, f"--out = {out!r}", why)
     assert _tree(work.parents[1]) == before
 
 
@@ -107,7 +98,7 @@ def test_unusable_places_are_refused_before_the_run(work, capsys, no_simulation,
                                                     force):
     before = _tree(work.parents[1])
     assert main([*RUN, "--out", out, *(["--force"] if force else [])]) == 2
-    _one_error_line(capsys.readouterr().err, f"--out = {out!r}", why)
+    one_error_line(capsys.readouterr().err, f"--out = {out!r}", why)
     assert _tree(work.parents[1]) == before
 
 
@@ -127,7 +118,7 @@ def test_symbolic_links_are_refused(links, tmp_path, capsys, no_simulation):
     for out, why in [("dangling", "symbolic link"), ("link", "symbolic link"),
                      ("link/", "symbolic link"), ("link/../x", "'..' after a symbolic link")]:
         assert main([*RUN, "--out", out, "--force"]) == 2
-        _one_error_line(capsys.readouterr().err, f"--out = {out!r}", why)
+        one_error_line(capsys.readouterr().err, f"--out = {out!r}", why)
     assert _tree(tmp_path) == before
 
 
@@ -142,7 +133,7 @@ def test_a_link_among_the_parents_is_an_ordinary_place(links):
 def test_force_replaces_only_what_teleobs_wrote(work, capsys):
     mine = work / "mydata"
     assert main([*RUN, "--out", "mydata", "--force"]) == 2
-    _one_error_line(capsys.readouterr().err, "--out = 'mydata'", f"no {MARKER}")
+    one_error_line(capsys.readouterr().err, "--out = 'mydata'", f"no {MARKER}")
     assert (mine / "thesis.txt").read_text() == "precious"
 
     assert main([*RUN, "--out", "r"]) == 0
@@ -172,7 +163,7 @@ def test_a_directory_created_during_the_run_is_not_replaced(work, capsys, monkey
     monkeypatch.setattr(teleobs.cli, "simulate", and_meanwhile)
     for force in ([], ["--force"]):
         assert main([*RUN, "--out", "out", *force]) == 2
-        line = _one_error_line(capsys.readouterr().err, "--out = 'out'", "appeared")
+        line = one_error_line(capsys.readouterr().err, "--out = 'out'", "appeared")
         kept = Path(line.rsplit("kept in ", 1)[1].strip("'"))
         assert kept.parent == work and not kept.name.startswith(".")
         assert (kept / "trajectory.npz").exists() and (kept / MARKER).exists()
@@ -214,7 +205,7 @@ def test_two_concurrent_writers_lose_nothing(tmp_path):
     codes = sorted(code for code, _, _ in outcomes)
     assert codes == [0, 2], outcomes
     loser = next(err for code, _, err in outcomes if code == 2)
-    line = _one_error_line(loser, f"--out = {str(out)!r}", "appeared")
+    line = one_error_line(loser, f"--out = {str(out)!r}", "appeared")
     kept = Path(line.rsplit("kept in ", 1)[1].strip("'"))
     seeds = {Trajectory.load(out / "trajectory.npz").seed,
              Trajectory.load(kept / "trajectory.npz").seed}
@@ -317,7 +308,7 @@ def test_a_file_size_limit_is_one_line_and_leaves_nothing(tmp_path):
                            "duration=2", "--out", str(out)], capture_output=True, text=True,
                           preexec_fn=limit, timeout=120)
     assert proc.returncode == 2, proc.stderr
-    _one_error_line(proc.stderr, f"--out = {str(out)!r}", "File too large")
+    one_error_line(proc.stderr, f"--out = {str(out)!r}", "File too large")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -352,7 +343,7 @@ def no_runs(monkeypatch):
 def test_reproduce_checks_its_output_before_any_run(work, capsys, no_runs, out, why):
     before = _tree(work.parents[1])
     assert main(["reproduce", "--out", out, "--force", "--duration", "0.05"]) == 2
-    _one_error_line(capsys.readouterr().err, f"--out = {out!r}", why)
+    one_error_line(capsys.readouterr().err, f"--out = {out!r}", why)
     assert _tree(work.parents[1]) == before
 
 
@@ -378,7 +369,7 @@ def fake_bench(monkeypatch):
 def test_bench_json_is_checked_before_the_bench(work, capsys, fake_bench, path, why):
     before = _tree(work.parents[1])
     assert main(["bench", "--quick", "--json", path]) == 2
-    _one_error_line(capsys.readouterr().err, f"--json = {path!r}", why)
+    one_error_line(capsys.readouterr().err, f"--json = {path!r}", why)
     assert fake_bench == [] and _tree(work.parents[1]) == before
 
 

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_checks import one_error_line
 
 from teleobs.batch.sweep import partial_dir
 from teleobs.cli import main
@@ -22,15 +23,6 @@ SWEEP_MODULE = importlib.import_module("teleobs.batch.sweep")
 MARKER = ".teleobs-run"  # the documented name of the marker
 SEEDS = 4
 ARGS = ["sweep", "paper/noise", "--seeds", str(SEEDS), "--set", "duration=0.05", "--jobs", "1"]
-
-
-def _one_error_line(err: str, *names: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("teleobs: error: "), err
-    for name in names:
-        assert name in lines[0], (name, lines[0])
-    return lines[0]
 
 
 def _tree(root: Path) -> dict[str, bytes | None]:
@@ -86,7 +78,7 @@ def test_sweep_into_a_file_is_refused_before_any_run(tmp_path, capsys, no_runs):
     f = tmp_path / "results"
     f.write_text("mine")
     assert main([*ARGS, "--out", str(f), "--force"]) == 2
-    _one_error_line(capsys.readouterr().err, f"--out = {str(f)!r}", "not a directory")
+    one_error_line(capsys.readouterr().err, f"--out = {str(f)!r}", "not a directory")
     assert _tree(tmp_path) == {"results": b"mine"}
 
 
@@ -95,7 +87,7 @@ def test_the_number_of_runs_is_bounded_before_any_run(tmp_path, capsys, no_runs)
     seeds = 1000
     args = ["sweep", "paper/noise", "--seeds", str(seeds), *values]
     assert main([*args, "--out", str(tmp_path / "s")]) == 2
-    line = _one_error_line(capsys.readouterr().err, f"--seeds = {seeds}")
+    line = one_error_line(capsys.readouterr().err, f"--seeds = {seeds}")
     assert f"{101 * seeds} runs" in line and str(SWEEP_MODULE.MAX_RUNS) in line
     assert list(tmp_path.iterdir()) == []
 
@@ -110,7 +102,7 @@ def test_a_hundred_million_seeds_are_refused_at_once(tmp_path):
                            "--seeds", "100000000", "--out", str(tmp_path / "s")],
                           capture_output=True, text=True, preexec_fn=limit, timeout=120)
     assert proc.returncode == 2, proc.stderr[-2000:]
-    _one_error_line(proc.stderr, "--seeds = 100000000", "100000000 runs")
+    one_error_line(proc.stderr, "--seeds = 100000000", "100000000 runs")
     assert time.monotonic() - start < 30
     assert list(tmp_path.iterdir()) == []
 
@@ -118,7 +110,7 @@ def test_a_hundred_million_seeds_are_refused_at_once(tmp_path):
 def test_a_grid_value_given_twice_is_one_line(tmp_path, capsys, no_runs):
     assert main([*ARGS, "--set", "environment.stiffness=5", "--set", "environment.stiffness=8",
                  "--set", "environment.stiffness=5", "--out", str(tmp_path / "s")]) == 2
-    _one_error_line(capsys.readouterr().err, "environment.stiffness", "twice")
+    one_error_line(capsys.readouterr().err, "environment.stiffness", "twice")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -143,7 +135,7 @@ def test_force_keeps_a_partial_directory_teleobs_did_not_write(tmp_path, capsys,
     (partial_dir(out) / "notes.txt").write_text("mine")
     for extra in (["--force"], ["--resume"], []):
         assert main([*ARGS, "--out", str(out), *extra]) == 2
-        _one_error_line(capsys.readouterr().err, f"--out = {str(out)!r}", f"no {MARKER}")
+        one_error_line(capsys.readouterr().err, f"--out = {str(out)!r}", f"no {MARKER}")
     assert _tree(tmp_path) == {"s.partial": None, "s.partial/notes.txt": b"mine"}
 
 
@@ -159,7 +151,7 @@ def test_the_partial_directory_of_a_running_sweep_is_left_alone(tmp_path, capsys
         m.setattr(SWEEP_MODULE, "run_all", None)  # nothing may run
         for extra in (["--force"], ["--resume"]):
             assert main([*ARGS, "--out", str(out), *extra]) == 2
-            _one_error_line(capsys.readouterr().err, "still running", str(os.getppid()))
+            one_error_line(capsys.readouterr().err, "still running", str(os.getppid()))
     assert _tree(tmp_path) == before
 
 
@@ -175,7 +167,7 @@ def test_a_directory_created_at_out_during_the_sweep_is_not_replaced(tmp_path, c
 
     monkeypatch.setattr(SWEEP_MODULE, "run_all", and_meanwhile)
     assert main([*ARGS, "--out", str(out)]) == 2
-    line = _one_error_line(capsys.readouterr().err, "appeared")
+    line = one_error_line(capsys.readouterr().err, "appeared")
     kept = Path(line.rsplit("kept in ", 1)[1].strip("'"))
     assert (kept / "runs.csv").exists() and _tree(out) == {"theirs.txt": b"theirs"}
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["s", kept.name])
@@ -251,7 +243,7 @@ def test_an_edited_scenario_file_is_refused_at_resume(tmp_path, capsys, monkeypa
     with monkeypatch.context() as m:
         m.setattr(SWEEP_MODULE, "run_all", None)  # nothing may run
         assert main([*args, "--out", str(out), "--resume"]) == 2
-    _one_error_line(capsys.readouterr().err, f"--out = {str(out)!r}", "different sweep",
+    one_error_line(capsys.readouterr().err, f"--out = {str(out)!r}", "different sweep",
                     "environment.stiffness 5.0 there, 8.0 now", "edited")
     assert _tree(tmp_path) == before
 
