@@ -5,7 +5,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from teleobs.cli import main
 from teleobs.simulation import SIGNALS, Trajectory
@@ -58,25 +57,6 @@ def test_resolved_scenario_reruns_bit_for_bit(tmp_path):
     assert (a / "scenario.toml").read_text() == (b / "scenario.toml").read_text()
 
 
-@pytest.mark.parametrize("args, key", [
-    (["run", "paper/nominl"], "paper/nominl"),
-    (["run", "paper/nominal", "--set", "environment.stiffness=-3"], "environment.stiffness"),
-    (["run", "paper/nominal", "--set", "dt=0"], "dt"),
-    (["run", "paper/nominal", "--set", "robot.theta=[1.0]"], "robot.theta"),
-    (["run", "paper/nominal", "--set", "operator.amplitude=[1.0, nan]"], "operator.amplitude"),
-    (["run", "paper/nominal", "--set", "eaob.master.R=[-1e-7, 1e-7]"], "eaob.master.R"),
-    (["run", "paper/nominal", "--set", "sensor.noise=1e-5"], "sensor.noise"),
-    (["run", "paper/nominal", "--set", "duration"], "duration"),
-])
-def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, args, key):
-    out = tmp_path / "out"
-    assert main([*args, "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("teleobs: error: ") and key in err and "\n" not in err
-    assert not out.exists()
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_existing_output_directory_is_not_overwritten(tmp_path, capsys):
     out = tmp_path / "x"
     out.mkdir()
@@ -101,11 +81,10 @@ def test_diverged_run_exits_0_with_status(tmp_path):
 
 
 def test_console_script_runs_as_a_subprocess(tmp_path):
+    """A good run; bad input through the same entry point: test_hostile_input's real-process
+    cases."""
     res = subprocess.run([sys.executable, "-m", "teleobs", "run", "paper/noise", "--out",
                           str(tmp_path / "s"), "--set", "duration=0.02"], capture_output=True,
                          text=True)
     assert res.returncode == 0, res.stderr
-    bad = subprocess.run([sys.executable, "-m", "teleobs", "run", "paper/noise", "--out",
-                          str(tmp_path / "t"), "--set", "dt=-1"], capture_output=True, text=True)
-    assert bad.returncode == 2
-    assert bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
+    assert (tmp_path / "s" / "trajectory.npz").exists()

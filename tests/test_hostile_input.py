@@ -9,6 +9,7 @@ import sys
 import tomllib
 
 import pytest
+from cli_checks import one_error_line
 
 from teleobs.cli import main
 from teleobs.scenarios import preset_path, scenario_keys
@@ -113,28 +114,38 @@ CASES = {
     "file: a FIFO": (("fifo", None), "not a regular file (a FIFO)"),
     "file: 64 MiB": (("big", 64 << 20), "larger than the 1 MiB limit"),
     # wrong types
-    "type: dt text": (_set("dt=fast"), "dt = 'fast'"),
-    "type: seed float": (_set("seed=1.5"), "seed = 1.5"),
+    "type: dt text": (_set("dt=fast"), "dt = 'fast': expected a number"),
+    "type: seed float": (_set("seed=1.5"), "seed = 1.5: expected an integer"),
     "type: observer number": (_set("observer=3"), "observer = 3"),
     "type: q0 text": (_set("robot.q0=zero"), "robot.q0"),
     "type: gate text": (_set("eaob.gate=high"), "eaob.gate"),
-    "type: dropout bool": (_set("sensor.dropout=true"), "sensor.dropout"),
-    "type: section as value": (_file("robot = 3\n"), "robot = 3"),
+    "type: dropout bool": (_set("sensor.dropout=true"), "sensor.dropout = True: expected a number"),
+    "type: section as value": (_file("robot = 3\n"), "robot = 3: expected a table"),
     "type: value as section": (_file("[duration]\nx = 1\n"), "duration"),
     "type: K_mp text": (_set("controller.master.K_mp=stiff"), "controller.master.K_mp"),
-    "type: K_sd scalar": (_set("controller.slave.K_sd=40"), "controller.slave.K_sd"),
+    "type: K_sd scalar": (_set("controller.slave.K_sd=40"),
+                          "controller.slave.K_sd = 40: expected a list"),
+    "type: link lengths scalar": (_set("robot.link_lengths=1.0"),
+                                  "robot.link_lengths = 1.0: expected a list"),
     "type: slave K2 bool": (_set("nicosia.slave.K2=true"), "nicosia.slave.K2"),
     "type: robot kind": (_set("robot.kind=scara"), "robot.kind = 'scara'"),
+    "type: observer unknown": (_set("observer=kalman"), "observer = 'kalman': expected one of"),
     "type: environment kind": (_set("environment.kind=sprung"), "did you mean 'spring'"),
     "type: backend typo": (_set("model.backend=pinochio"), "did you mean 'pinocchio'"),
-    "type: discretisation": (_set("eaob.discretisation=euler"), "eaob.discretisation"),
+    "type: discretisation": (_set("eaob.discretisation=euler"),
+                             "eaob.discretisation = 'euler': expected one of"),
     # wrong lengths
-    "length: theta": (_set("robot.theta=[1.0]"), "robot.theta"),
+    "length: theta": (_set("robot.theta=[1.0]"), "robot.theta = [1.0]: expected 2 numbers"),
     "length: q0": (_set("robot.q0=[0.0, 0.0, 0.0]"), "robot.q0"),
-    "length: Q diagonal": (_set("eaob.master.Q=[1,1,1,1,1,1,1]"), "eaob.master.Q"),
+    "length: Q diagonal": (_set("eaob.master.Q=[1,1,1,1,1,1,1]"),
+                           "eaob.master.Q = [1, 1, 1, 1, 1, 1, 1]: expected 8 diagonal entries"),
     "length: R diagonal": (_set("eaob.slave.R=[1e-7,1e-7,1e-7]"), "eaob.slave.R"),
     "length: K_sp": (_set("controller.slave.K_sp=[400.0]"), "controller.slave.K_sp"),
     "length: ragged matrix": (_set("eaob.master.R=[[1e-7, 0.0], [0.0]]"), "eaob.master.R"),
+    "length: R 2×3": (_set("eaob.master.R=[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]"),
+                      "eaob.master.R = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]: expected a 2×2 matrix"),
+    "length: K_mc": (_set("controller.master.K_mc=[1, 2, 3]"),
+                     "controller.master.K_mc = [1, 2, 3]: expected 2 numbers"),
     "length: planar gravity in 3-D": (_set("robot.gravity=[0.0, 0.0, -9.81]"), "robot.gravity"),
     "length: rest": (_set("environment.rest=[1.0]"), "environment.rest"),
     "length: K_mic": (_set("controller.master.K_mic=[1.4]"), "controller.master.K_mic"),
@@ -143,9 +154,10 @@ CASES = {
     "length: master f0": (_set("eaob.master.f0=[0.0, 0.0, 0.0]"), "eaob.master.f0"),
     "length: slave K1": (_set("nicosia.slave.K1=[20.0]"), "nicosia.slave.K1"),
     # NaN and inf
-    "nan: dt": (_set("dt=nan"), "dt = nan"),
-    "inf: duration": (_set("duration=inf"), "duration = inf"),
-    "nan: amplitude": (_set("operator.amplitude=[1.0, nan]"), "operator.amplitude"),
+    "nan: dt": (_set("dt=nan"), "dt = nan: must be finite"),
+    "inf: duration": (_set("duration=inf"), "duration = inf: must be finite"),
+    "nan: amplitude": (_set("operator.amplitude=[1.0, nan]"),
+                       "operator.amplitude = [1.0, nan]: must be finite"),
     "inf: Q entry": (_set("eaob.slave.Q=[1,1,1,1,inf,1,1,1]"), "eaob.slave.Q"),
     "nan: noise variance": (_set("sensor.noise_variance=nan"), "sensor.noise_variance"),
     "inf: link length": (_set("robot.link_lengths=[1e400, 1.0]"), "robot.link_lengths"),
@@ -157,17 +169,26 @@ CASES = {
     "int: 400 zeros for a float": (_set(f"duration={HUGE_INT}"), "duration = (an integer of"),
     "int: 400 zeros in a file": (_file(f"[environment]\nstiffness = {HUGE_INT}\n"),
                                  "environment.stiffness = (an integer of about 401 digits)"),
-    "int: 5000 digits": (_set(f"seed={DIGITS}"), "more than 4300 digits"),
+    "int: 5000 digits": (_set(f"seed={DIGITS}"), "an integer has more than 4300 digits"),
     # zero or negative periods and variances
-    "zero dt": (_set("dt=0"), "dt = 0"),
+    "zero dt": (_set("dt=0"), "dt = 0: must be > 0"),
     "negative dt": (_set("dt=-1e-3"), "dt = -0.001"),
-    "zero duration": (_set("duration=0"), "duration = 0"),
-    "negative noise variance": (_set("sensor.noise_variance=-1e-5"), "sensor.noise_variance"),
-    "zero R": (_set("eaob.master.R=[0.0, 1e-7]"), "eaob.master.R"),
-    "negative P0": (_set("eaob.slave.P0=[1,1,1,1,1,1,1,-1]"), "eaob.slave.P0"),
+    "zero duration": (_set("duration=0"), "duration = 0: must be > 0"),
+    "negative duration": (_set("duration=-5"), "duration = -5: must be > 0"),
+    "negative seed": (_set("seed=-1"), "seed = -1: must be >= 0"),
+    "negative stiffness": (_set("environment.stiffness=-1"),
+                           "environment.stiffness = -1: must be >= 0"),
+    "negative noise variance": (_set("sensor.noise_variance=-1e-5"),
+                                "sensor.noise_variance = -1e-05: must be >= 0"),
+    "zero R": (_set("eaob.master.R=[0.0, 1e-7]"), "eaob.master.R = [0.0, 1e-07]: must be > 0"),
+    "negative R": (_set("eaob.master.R=[-1e-7, 1e-7]"),
+                   "eaob.master.R = [-1e-07, 1e-07]: must be > 0"),
+    "negative P0": (_set("eaob.slave.P0=[1,1,1,1,1,1,1,-1]"),
+                    "eaob.slave.P0 = [1, 1, 1, 1, 1, 1, 1, -1]: must be >= 0"),
     "negative Q": (_set("eaob.master.Q=[1,1,1,1,-0.3,1,1,1]"), "eaob.master.Q"),
     "zero substeps": (_set("eaob.substeps=0"), "eaob.substeps"),
     "zero nicosia substeps": (_set("nicosia.substeps=0"), "nicosia.substeps"),
+    "zero plant substeps": (_set("plant.substeps=0"), "plant.substeps = 0: must be > 0"),
     "zero bandwidth": (_set("operator.bandwidth=0"), "operator.bandwidth"),
     "negative K_mc": (_set("controller.master.K_mc=[-0.5, 0.5]"), "controller.master.K_mc"),
     "zero K1": (_set("nicosia.master.K1=[0.0, 20.0]"), "nicosia.master.K1"),
@@ -175,22 +196,34 @@ CASES = {
     "zero singular threshold": (_set("nicosia.singular_threshold=0"),
                                 "nicosia.singular_threshold"),
     "negative slave theta": (_set("robot.slave_theta=[1.0, -2.0]"), "robot.slave_theta"),
+    "negative theta": (_set("robot.theta=[1.0, -2.0]"), "robot.theta = [1.0, -2.0]: must be > 0"),
     "zero theta scale": (_set("model.theta_scale=0"), "model.theta_scale"),
     "zero max speed": (_set("limits.max_speed=0"), "limits.max_speed"),
     "negative max force": (_set("limits.max_force=-1"), "limits.max_force"),
     # matrices
-    "matrix: R not symmetric": (_set("eaob.master.R=[[1.0, 0.5], [0.0, 1.0]]"), "eaob.master.R"),
-    "matrix: R indefinite": (_set("eaob.master.R=[[1.0, 2.0], [2.0, 1.0]]"), "eaob.master.R"),
+    "matrix: R not symmetric": (_set("eaob.master.R=[[1.0, 0.5], [0.0, 1.0]]"),
+                                "eaob.master.R = [[1.0, 0.5], [0.0, 1.0]]: matrix is not "
+                                "symmetric"),
+    "matrix: R indefinite": (_set("eaob.master.R=[[1.0, 2.0], [2.0, 1.0]]"),
+                             "eaob.master.R = [[1.0, 2.0], [2.0, 1.0]]: matrix is not positive "
+                             "definite"),
     "matrix: P0 indefinite": (_set("eaob.slave.P0=" + str(
         [[1.0 if i == j else (2.0 if {i, j} == {0, 1} else 0.0) for j in range(8)]
          for i in range(8)])), "eaob.slave.P0"),
     "matrix: Q not square": (_set("eaob.master.Q=[[1.0, 0.0], [0.0, 1.0]]"), "eaob.master.Q"),
     # unknown keys and presets
-    "unknown key": (_set("environment.stifness=3"), "environment.stiffness"),
+    "unknown key": (_set("environment.stifness=3"), "environment.stifness = 3: unknown key (did "
+                                                  "you mean 'environment.stiffness'?)"),
+    "unknown key, a prefix of a real one": (_set("sensor.noise=1e-5"),
+                                            "unknown key (did you mean 'sensor.noise_variance'?)"),
+    "--set unknown section": (_set("eaob.mastr.R=[1e-7, 1e-7]"),
+                              "unknown key: no section 'eaob.mastr' (did you mean 'eaob.master'?)"),
     "unknown top-level key": (_file("seeds = 3\n"), "seeds"),
     "unknown section": (_file("[sensors]\nnoise_variance = 1e-5\n"), "sensors"),
-    "unknown preset": (("preset", "paper/nominl"), "paper/nominl"),
-    "missing file": (("preset", "no/such/file.toml"), "no/such/file.toml"),
+    "unknown preset": (("preset", "paper/nominl"),
+                       "unknown preset 'paper/nominl' (did you mean 'paper/nominal'?)"),
+    "missing file": (("preset", "no/such/file.toml"),
+                     "scenario file 'no/such/file.toml' does not exist"),
     "malformed --set": (_set("duration"), "duration"),
     "dotted --set key 30000 deep": (_set(f"{DOTTED}=1"), "unknown key: no section 'a'"),
     "dotted --set key through a value": (_set("robot.kind" + ".kind" * 30000 + "=1"),
@@ -199,7 +232,16 @@ CASES = {
                                     "robot.q0 = '[[[["),
     # one --set, one key; printable text only
     "--set with a second line": (_set("duration=0.05\nseed=3"),
-                                 "duration = '0.05\\nseed=3': control character U+000A"),
+                                 "duration = '0.05\\nseed=3': control character U+000A (line "
+                                 "feed) is not allowed (one --set holds one KEY=VALUE)"),
+    "--set with a carriage return": (_set("duration=0.05\rseed=3"),
+                                     "duration = '0.05\\rseed=3': control character U+000D"),
+    "--set name with a tab": (_set("duration=0.05", "name=a\tb"),
+                              "name = 'a\\tb': control character U+0009 (tab)"),
+    "--set name with NUL": (_set("duration=0.05", "name=a\x00b"),
+                            "name = 'a\\x00b': control character U+0000 (NUL)"),
+    "--set name with a lone surrogate": (_set("duration=0.05", "name=\ud800"),
+                                         "name = '\\ud800': lone surrogate U+D800"),
     "--set name with DEL": (_set("duration=0.05", "name=a\x7fb"),
                             "name = 'a\\x7fb': control character U+007F"),
     "--set name with a byte that is not UTF-8": (_set("duration=0.05", "name=run\udcff"),
@@ -232,11 +274,13 @@ CASES = {
                                       "robot.link_lengths = [0.5, 0.5]: only for robot.kind = "
                                       "'planar2r'"),
     # absurd sizes and the memory bound
-    "absurd duration": (_set("duration=1e9"), "duration"),
+    "absurd duration": (_set("duration=1e9"), "duration = 1e+09: 1e+12 samples",
+                        "(limits.max_samples = 5000000 allows about"),
     "absurd substeps": (_set("plant.substeps=1000000000000"), "plant.substeps"),
     "absurd seed": (_set("seed=100000000000000000000"), "seed"),
     "more samples than limits.max_samples": (_set("limits.max_samples=1000"),
                                              "(limits.max_samples = 1000 allows about"),
+    "zero max samples": (_set("limits.max_samples=0"), "limits.max_samples = 0: must be > 0"),
     # faults, gate and limits
     "dropout of one": (_set("sensor.dropout=1.0"), "sensor.dropout"),
     "negative dropout": (_set("sensor.dropout=-0.1"), "sensor.dropout"),
@@ -315,12 +359,22 @@ def _argv(case, tmp_path):
 INPUTS = {"bad.toml", "arm.urdf"}
 
 
-def test_every_scenario_key_has_a_malformed_case():
-    """The battery covers every key `teleobs keys` lists (a new key needs a case here)."""
-    named = " ".join(" ".join(str(x) for x in case) for case in CASES.values())
-    missing = [key for key, *_ in scenario_keys()
-               if not re.search(rf"(?<![\w.]){re.escape(key)}(?![\w])", named)]
-    assert missing == []
+def test_every_scenario_key_has_a_malformed_case(tmp_path, capsys):
+    """Every key `teleobs keys` lists is the key that some case's error line refuses
+    (``teleobs: error: KEY = …``), so a new key needs a case here. Judged on the errors the
+    cases really give, not on the text of the table: a key merely named in another key's
+    message (``only for environment.kind = 'wall'``) does not count."""
+    assert main(["keys"]) == 0
+    listed = re.findall(r"^\| `([^`]+)` \|", capsys.readouterr().out, flags=re.M)
+    assert listed == [key for key, *_ in scenario_keys()]  # the table is the key registry
+    refused = set()
+    for i, (case, *_) in enumerate(CASES.values()):
+        (tmp_path / str(i)).mkdir()
+        assert main(_argv(case, tmp_path / str(i))[0]) == 2
+        found = re.match(r"teleobs: error: ([\w.]+) = ", capsys.readouterr().err)
+        if found:
+            refused.add(found.group(1))
+    assert [key for key in listed if key not in refused] == []
 
 
 def test_the_urdf_cases_fail_for_their_reason(tmp_path):
@@ -340,26 +394,25 @@ def test_malformed_input_is_rejected_cleanly(name, tmp_path, capsys):
     argv, out = _argv(case, tmp_path)
     assert main(argv) == 2
     captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith("teleobs: error: ")
-    for text in named:
-        assert text in lines[0]
-    assert "Traceback" not in captured.err and captured.out == ""
+    one_error_line(captured.err, *named)
+    assert captured.out == ""
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name not in INPUTS] == []
 
 
-@pytest.mark.parametrize("name", ["toml: duplicate key", "nan: dt", "matrix: R indefinite",
-                                  "urdf: revolute without limits"])
+@pytest.mark.parametrize("name", ["toml: duplicate key", "nan: dt", "negative dt",
+                                  "matrix: R indefinite", "urdf: revolute without limits"])
 def test_malformed_input_in_a_real_process(name, tmp_path):
-    """Also nothing on the process's stderr from C++ (Pinocchio's URDF parser prints there)."""
-    argv, out = _argv(CASES[name][0], tmp_path)
-    proc = subprocess.run([sys.executable, "-m", "teleobs.cli", *argv], capture_output=True,
+    """Through the console script's entry point (``python -m teleobs``, what ``teleobs``
+    runs); also nothing on the process's stderr from C++ (Pinocchio's URDF parser prints
+    there)."""
+    case, *named = CASES[name]
+    argv, out = _argv(case, tmp_path)
+    proc = subprocess.run([sys.executable, "-m", "teleobs", *argv], capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 2
-    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
-    assert not out.exists()
+    one_error_line(proc.stderr, *named)
+    assert proc.stdout == "" and not out.exists()
 
 
 def test_a_byte_that_is_not_utf8_on_the_command_line(tmp_path):

@@ -262,7 +262,7 @@ def test_stale_temporaries_are_removed_and_reported(tmp_path, capsys):
     assert main([*RUN, "--out", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"teleobs: removed {str(stale)!r}, left by teleobs process {dead}, which "
-                   "ended without finishing"]
+                   "ended without finishing", "teleobs: engine fast"]
     assert not stale.exists() and alive.exists() and (lookalike / "notes.txt").exists()
 
 

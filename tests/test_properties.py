@@ -18,9 +18,9 @@ from teleobs.observers import (
     NicosiaObserver,
     NicosiaSettings,
 )
+from teleobs.observers.ekf_kernels import covariance_ok
 from teleobs.scenarios import ScenarioError, dump_scenario, load_scenario, scenario_from_dict
 from teleobs.scenarios.config import Scenario, dimensions  # noqa: F401
-from teleobs.simulation.runner import covariance_ok
 
 SETTINGS = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -179,6 +179,7 @@ def _kb_stable(P):
        st.sampled_from([0.99, 1.0]))
 def test_eaob_step_properties(inputs, disc, sign, gate):
     from teleobs.observers import EaobState
+    from teleobs.observers.base import MISSING, REJECTED, USED
     from teleobs.simulation.build import gate_threshold
 
     x, P, y, tau = inputs
@@ -192,6 +193,7 @@ def test_eaob_step_properties(inputs, disc, sign, gate):
     meas = Measurement(1e-3, y.copy(), tau.copy())
     new, est = obs.step(state, meas)
     again, est2 = obs.step(state, meas)
+    predicted, est_pred = obs.step(state, Measurement(1e-3, np.full(2, np.nan), tau.copy()))
     # inputs not mutated; deterministic; shapes fixed; finite; P symmetric and healthy
     np.testing.assert_array_equal(state.x, x)
     np.testing.assert_array_equal(state.P, P)
@@ -201,8 +203,36 @@ def test_eaob_step_properties(inputs, disc, sign, gate):
     assert est.f.shape == (2,) and est.q.shape == (2,) and est.theta.shape == (2,)
     assert np.all(np.isfinite(new.x)) and np.all(np.isfinite(new.P))
     np.testing.assert_array_equal(new.P, new.P.T)
-    assert covariance_ok(new.P)
-    assert est.sample == (1 if np.isnan(y).any() else est.sample)
+    assert covariance_ok(new.P, np.zeros_like(new.P))
+    # what became of the sample: MISSING iff any entry is NaN; otherwise the gate decides on
+    # the normalised innovation squared (the predicted state; kalman-bucy: the interval's
+    # start, R / Ts), and without a gate (probability 1) a finite sample is always used
+    assert est_pred.sample == MISSING
+    threshold = gate_threshold(gate, 2)
+    if np.isnan(y).any():
+        assert est.sample == MISSING
+    else:
+        mean, cov = (x, P) if disc == "kalman-bucy" else (predicted.x, predicted.P)
+        R_d = s.R if disc == "discrete" else s.R / 1e-3
+        r = y - mean[:2]
+        nis = float(r @ np.linalg.solve(cov[:2, :2] + R_d, r))
+        if nis < threshold * (1 - 1e-9):
+            assert est.sample == USED, (nis, threshold)
+        elif nis > threshold * (1 + 1e-9):
+            assert est.sample == REJECTED, (nis, threshold)
+        else:
+            assert est.sample in (USED, REJECTED)  # within rounding of the threshold
+    if est.sample == USED:
+        # a used sample moves the estimate, and (the discrete updates) pulls q̂ toward it:
+        # the posterior residual R_d S⁻¹ r is shorter than r when R_d = R_EAOB·I
+        assert not np.array_equal(new.x, predicted.x)
+        if disc != "kalman-bucy":
+            assert np.linalg.norm(y - new.x[:2]) < np.linalg.norm(y - predicted.x[:2])
+    else:
+        # a missing or rejected sample is a predict-only step, bit for bit: the finite entry
+        # of a half-missing sample is ignored too
+        np.testing.assert_array_equal(new.x, predicted.x)
+        np.testing.assert_array_equal(new.P, predicted.P)
 
 
 def test_kalman_bucy_beyond_the_rk4_limit_is_reported_as_divergence():
@@ -223,11 +253,29 @@ def test_kalman_bucy_beyond_the_rk4_limit_is_reported_as_divergence():
 @SETTINGS
 @given(step_inputs(), st.sampled_from([+1.0, -1.0]))
 def test_nicosia_step_properties(inputs, sign):
+    from teleobs.observers.base import MISSING, USED
+
     x, _, y, tau = inputs
     obs = NicosiaObserver(Planar2R(), NicosiaSettings(K1=np.eye(2) * 20, K2=np.eye(2) * 200,
                                                       theta=x[6:], dt=1e-3), sign)
     state = obs.init(x[:2], x[2:4])
     new, est = obs.step(state, Measurement(1e-3, y.copy(), tau))
+    held, est_held = obs.step(state, Measurement(1e-3, np.full(2, np.nan), tau))
     np.testing.assert_array_equal(state.q, x[:2])
     assert np.all(np.isfinite(new.q)) and np.all(np.isfinite(new.v))
     assert np.all(np.isfinite(est.f))  # damped J⁻ᵀ: finite even at det J = 0
+    # no gate: a sample is MISSING iff any entry is NaN, and then the last usable one is held
+    # (the finite entry of a half-missing sample is ignored); a used sample is kept and, when
+    # it differs from the held one, moves the estimate
+    assert est_held.sample == MISSING
+    np.testing.assert_array_equal(held.y, state.y)
+    if np.isnan(y).any():
+        assert est.sample == MISSING
+        for name in ("q", "v", "y"):
+            np.testing.assert_array_equal(getattr(new, name), getattr(held, name))
+    else:
+        assert est.sample == USED
+        np.testing.assert_array_equal(new.y, y)
+        if not np.array_equal(y, state.y):
+            assert not np.array_equal(np.concatenate((new.q, new.v)),
+                                      np.concatenate((held.q, held.v)))

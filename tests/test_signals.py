@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 
 import teleobs
-from teleobs import fast
-from teleobs.simulation import simulate
+from teleobs.simulation import compiled, simulate
 
 TRIES = 20  # per situation and signal
 # the first ~0.2 s are the Python interpreter's own start-up (site packages, before any teleobs
@@ -211,7 +210,7 @@ def test_a_bug_in_the_compiled_engine_is_not_answered_by_the_readable_one(monkey
     def broken(*args):
         raise IndexError("a bug")
 
-    monkeypatch.setattr(fast, "run", broken)
+    monkeypatch.setattr(compiled, "run", broken)
     sc = teleobs.load_scenario("paper/nominal", {"duration": 0.1})
     with pytest.raises(IndexError, match="a bug"):
         simulate(sc, engine="fast")
@@ -219,14 +218,14 @@ def test_a_bug_in_the_compiled_engine_is_not_answered_by_the_readable_one(monkey
 
 
 def test_numerical_trouble_in_the_compiled_loop_is_a_divergence(monkeypatch, warm):
-    real = fast.run
+    real = compiled.run
 
     def blows_up(rec, ctrl, *args):
         k, *_ = real(rec, ctrl, *args)  # a real run fills the record; then sample 37 fails
         ctrl[1] = 37
         raise ZeroDivisionError("division by zero")
 
-    monkeypatch.setattr(fast, "run", blows_up)
+    monkeypatch.setattr(compiled, "run", blows_up)
     sc = teleobs.load_scenario("paper/nominal", {"duration": 0.1})
     traj = simulate(sc, engine="fast")
     assert traj.status == "diverged" and traj.t_diverged == pytest.approx(0.037)

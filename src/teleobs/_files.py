@@ -203,7 +203,7 @@ def pid_alive(pid: int) -> bool:
 def clean_stale(parent: Path) -> list[Path]:
     """Remove, and report on stderr, the temporaries in ``parent`` that a teleobs process left
     when it was killed (its PID is no longer running); the removed paths."""
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(os.scandir(parent))
     except OSError:

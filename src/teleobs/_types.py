@@ -12,4 +12,12 @@ from numpy.typing import NDArray
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
 
-__all__ = ["Matrix", "Vector"]
+
+
+def as_matrix(value: object) -> Matrix:
+    """A diagonal (given as a vector) or a full matrix (given as rows), as an array."""
+    arr = np.array(value, dtype=float)
+    return np.diag(arr) if arr.ndim == 1 else arr
+
+
+__all__ = ["Matrix", "Vector", "as_matrix"]

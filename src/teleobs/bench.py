@@ -3,7 +3,8 @@
 Every figure is a median over repetitions after a warm-up; nothing here is asserted, the
 numbers are reported. The 8-state model is the EAOB of ``paper/both`` (slave side).
 
-- ``eaob_step_us``: one EAOB predict+correct of the compiled engine (`fast.loop.eaob_step`),
+- ``eaob_step_us``: one EAOB predict+correct, the compiled driver of both engines
+  (`observers.eaob_kernels.eaob_step` on the closed-form arm) called from Python,
   continuous–discrete form as in the presets.
 - ``filterpy_ekf_step_us``: filterpy's ``ExtendedKalmanFilter`` doing that step with the same
   model (the readable drift integrated by RK4 for the mean, its exact Jacobian for
@@ -14,9 +15,9 @@ numbers are reported. The 8-state model is the EAOB of ``paper/both`` (slave sid
   each timed alone, as a real-time loop would see it.
 - ``sweep_runs_per_s``: throughput of ``teleobs sweep`` over all cores.
 - ``eaob_step_us_panda``: one EAOB step of the 7-joint Panda of ``panda/payload`` (17 states,
-  Pinocchio dynamics, the filter operations compiled: `fast.arm.ArmEaob`, as ``engine="fast"``
-  runs it); its peer ``eaob_step_us_panda_readable``, the readable observer (numpy,
-  ``engine="reference"``), and ``panda_readable_vs_compiled`` the ratio.
+  Pinocchio dynamics; the driver's Python twin with the filter kernels compiled, as every
+  engine runs it); its peer ``eaob_step_us_panda_dense``, the same step by the dense numpy EKF
+  of `observers.ekf` (the tests' oracle), and ``panda_dense_vs_kernels`` the ratio.
 """
 
 from __future__ import annotations
@@ -32,21 +33,32 @@ from typing import Any
 import numpy as np
 
 from ._files import OutputFile
-from .fast.loop import eaob_step
+from ._types import as_matrix
+from .observers.eaob_kernels import CD_EKF, eaob_step, eaob_work
 from .scenarios import load_scenario
 from .simulation import simulate
-from .simulation.build import as_matrix, build_model, build_observer
+from .simulation.build import build_model, build_observer
 
 PRESET = "paper/both"
 
 
-def _eaob_args(sc: Any) -> tuple:
+def _eaob_call(sc: Any) -> Any:
+    """A call of the compiled EAOB step on the slave of ``sc``, in place on its own state."""
     e = sc.eaob.slave
     Q, R = as_matrix(e.Q), as_matrix(e.R)
-    H = np.zeros((2, 8))
-    H[0, 0] = H[1, 1] = 1.0
     geo = np.array([*sc.robot.link_lengths, *sc.robot.gravity], dtype=float)
-    return Q, R, R / sc.dt, H.T @ np.linalg.inv(R), H, geo
+    x = np.array([0.6, 0.3, 0.1, -0.1, 1.9, 2.0, 1.2, 2.4])
+    P = as_matrix(e.P0)
+    tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
+    R_d, R_inv, work = R / sc.dt, np.linalg.inv(R), eaob_work(2, 8)
+    dt, sub = sc.dt, sc.eaob.substeps
+
+    def call() -> int:
+        return eaob_step(geo, x, P, dt, tau, y, -1.0, 2, 2, Q, R_d, R_inv, CD_EKF, sub, np.inf,
+                         work)
+
+    call()  # compile, or load from the cache
+    return call
 
 
 def _median_us(fn: Any, calls: int, batches: int) -> float:
@@ -61,14 +73,7 @@ def _median_us(fn: Any, calls: int, batches: int) -> float:
 
 def bench_eaob(sc: Any, calls: int, batches: int) -> float:
     """Median µs of one compiled EAOB step."""
-    Q, R, R_d, HtRinv, H, geo = _eaob_args(sc)
-    x = np.array([0.6, 0.3, 0.1, -0.1, 1.9, 2.0, 1.2, 2.4])
-    P = as_matrix(sc.eaob.slave.P0)
-    tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
-    disc, sub, dt = 1, sc.eaob.substeps, sc.dt
-    eaob_step(x, P, dt, tau, y, -1.0, geo, Q, R, R_d, HtRinv, H, disc, sub)  # compile/load
-    return _median_us(lambda: eaob_step(x, P, dt, tau, y, -1.0, geo, Q, R, R_d, HtRinv, H,
-                                        disc, sub), calls, batches)
+    return _median_us(_eaob_call(sc), calls, batches)
 
 
 def bench_filterpy(sc: Any, calls: int, batches: int) -> float | None:
@@ -120,35 +125,39 @@ def bench_closed_loop(repeats: int, duration: float) -> tuple[float, float]:
     return wall / traj.n_steps * 1e6, sc.duration / wall
 
 
-def bench_panda(calls: int, batches: int, compiled: bool = True) -> float:
+def bench_panda(calls: int, batches: int, dense: bool = False) -> float:
     """Median µs of one EAOB step of the 7-joint Panda (``panda/payload``, slave side):
-    Pinocchio dynamics from Python, the filter operations compiled (`teleobs.fast.arm.ArmEaob`,
-    ``engine="fast"``) or in numpy (``compiled=False``, the readable observer)."""
-    from .fast.arm import ArmEaob
-    from .observers import ExtendedActiveObserver, Measurement
+    `ExtendedActiveObserver.step` (Pinocchio from Python, the filter kernels compiled), or
+    (``dense``) the same continuous–discrete step by the dense numpy EKF of `observers.ekf`."""
+    from .observers import Measurement, ekf
 
     sc = load_scenario("panda/payload")
     model = build_model(sc)
-    obs = build_observer(sc, model, "slave", ArmEaob if compiled else ExtendedActiveObserver)
+    obs: Any = build_observer(sc, model, "slave")
     q0 = np.array(sc.robot.q0)
     state = obs.init(q0, np.zeros(q0.size))
     meas = Measurement(sc.dt, q0 + 1e-4, model.gravity(q0, np.array([1.5])))
-    obs.step(state, meas)
-    return _median_us(lambda: obs.step(state, meas), calls, batches)
+    st = obs.settings
+    H = np.hstack((np.eye(obs.n), np.zeros((obs.n, obs.nx - obs.n))))
+
+    def dense_step() -> None:
+        x, P = ekf.propagate(state.x, state.P, lambda xx: obs.drift_and_jacobian(xx, meas.tau),
+                             st.Q, sc.dt, st.substeps)
+        ekf.correct(x, P, meas.q, H, obs.R_d)
+
+    step = dense_step if dense else (lambda: obs.step(state, meas))
+    step()
+    return _median_us(step, calls, batches)
 
 
 def bench_latency(sc: Any, calls: int) -> dict[str, float]:
     """Percentiles of single, individually timed compiled EAOB steps."""
-    Q, R, R_d, HtRinv, H, geo = _eaob_args(sc)
-    x = np.array([0.6, 0.3, 0.1, -0.1, 1.9, 2.0, 1.2, 2.4])
-    P = as_matrix(sc.eaob.slave.P0)
-    tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
-    dt, sub = sc.dt, sc.eaob.substeps
+    call = _eaob_call(sc)
     lat = np.empty(calls)
     clock = time.perf_counter_ns
     for i in range(calls):
         t0 = clock()
-        x, P, _ = eaob_step(x, P, dt, tau, y, -1.0, geo, Q, R, R_d, HtRinv, H, 1, sub)
+        call()
         lat[i] = clock() - t0
     lat /= 1e3
     return {"observer_step_p50_us": float(np.percentile(lat, 50)),
@@ -179,9 +188,8 @@ def run(quick: bool = False) -> dict[str, Any]:
     out.update(bench_latency(sc, 2000 if quick else 100_000))
     panda = (20, 3) if quick else (200, 9)
     out["eaob_step_us_panda"] = bench_panda(*panda)
-    out["eaob_step_us_panda_readable"] = bench_panda(*panda, compiled=False)
-    out["panda_readable_vs_compiled"] = (out["eaob_step_us_panda_readable"]
-                                         / out["eaob_step_us_panda"])
+    out["eaob_step_us_panda_dense"] = bench_panda(*panda, dense=True)
+    out["panda_dense_vs_kernels"] = out["eaob_step_us_panda_dense"] / out["eaob_step_us_panda"]
     out["sweep_runs_per_s"] = bench_sweep(4 if quick else 40, 1.0 if quick else 10.0)
     out["cores"] = os.cpu_count()
     return out

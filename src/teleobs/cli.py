@@ -40,8 +40,8 @@ from .scenarios import (
     preset_ids,
     scenario_keys,
 )
-from .simulation import Trajectory, simulate
-from .simulation.runner import ENGINES
+from .simulation import ENGINE_CHOICES, EngineError, Trajectory, simulate
+from .simulation.engines import choose
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,8 +52,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="teleobs", description="Sensorless bilateral teleoperation: "
-                                "EAOB and Nicosia observers on the paper's 2-DOF system.")
+    p = _Parser(prog="teleobs", description="Sensorless bilateral teleoperation: EAOB and "
+                                "Nicosia observers on the paper's 2-DOF arm or any URDF arm.")
     p.add_argument("--version", action="version", version=f"teleobs {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="the presets, one line each")
@@ -68,8 +68,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, type=str, help="output directory (must not exist, "
                      "unless --force)")
     run.add_argument("--force", action="store_true", help="replace an existing output directory")
-    run.add_argument("--engine", choices=ENGINES, default="fast", help="compiled twin (default) "
-                     "or the readable reference implementation")
+    run.add_argument("--engine", choices=ENGINE_CHOICES, default="auto",
+                     help="auto (default): the compiled loop where it supports the scenario, "
+                          "else the readable one; fast: the compiled loop, or an error; "
+                          "reference: the readable loop")
     sw = sub.add_parser("sweep", help="one scenario over seeds (and a grid of --set values)")
     sw.add_argument("scenario", help="a preset id or a TOML file")
     sw.add_argument("--seeds", type=_positive_int, required=True, help="seeds 0 … N-1 per point")
@@ -83,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
                     "(and discard an interrupted sweep's DIR.partial)")
     sw.add_argument("--resume", action="store_true", help="finish an interrupted sweep: run only "
                     "what DIR.partial does not hold")
-    sw.add_argument("--engine", choices=ENGINES, default="fast", help="as for run")
+    sw.add_argument("--engine", choices=ENGINE_CHOICES, default="auto", help="as for run")
     be = sub.add_parser("bench", help="speed of the hot path against filterpy, as a table")
     be.add_argument("--json", type=str, help="also write the figures to this JSON file")
     be.add_argument("--quick", action="store_true", help="few repetitions (a smoke test)")
@@ -96,7 +98,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--duration", type=_positive_float, default=10.0,
                      help="length of each run in s (default 10)")
     rep.add_argument("--force", action="store_true", help="replace an existing output directory")
-    rep.add_argument("--engine", choices=ENGINES, default="fast", help="as for run")
+    rep.add_argument("--engine", choices=ENGINE_CHOICES, default="auto", help="as for run")
     return p
 
 
@@ -163,11 +165,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.seed is not None:
         overrides["seed"] = args.seed
     sc = load_scenario(args.scenario, overrides)
+    engine = choose(sc, args.engine)  # before the output exists: a refusal writes nothing
     with prepare_output(args.out, args.force, "run", _command_line(args)) as output:
-        traj = simulate(sc, engine=args.engine)
+        traj = simulate(sc, engine=engine.name)
         metrics = compute_metrics(traj)
         _write_atomically(output, traj, dump_scenario(sc), metrics)
     _summary(sc.name, traj, metrics, output.path)
+    print(f"teleobs: engine {traj.engine}", file=sys.stderr, flush=True)
     return 0
 
 
@@ -302,7 +306,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     try:
         with guarded_stdout():
             return _command(args)
-    except (ScenarioError, OutputError) as exc:
+    except (ScenarioError, OutputError, EngineError) as exc:
         return _fail(str(exc))
     except Interrupted as exc:
         print(f"teleobs: {exc}", file=sys.stderr)

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from teleobs.model import Planar2R
+from teleobs.model.base import ForceDynamicsDerivatives
 from teleobs.model.pinocchio_arm import PinocchioArm, payload_parameters, planar_point_masses
 from teleobs.model.robots import load_robot, planar_arm_model
 
@@ -91,9 +92,20 @@ def test_derivatives_match_finite_differences(robot, rng):
 
 
 def test_fused_force_derivatives_equal_their_composition(robot, rng):
-    """`PinocchioArm.force_dynamics_derivatives` (one pass, compiled products) against
-    `base.force_dynamics_derivatives` built from the model's separate numpy methods."""
-    from teleobs.model.base import force_dynamics_derivatives, force_forward_dynamics
+    """`PinocchioArm.force_dynamics_derivatives` (one pass, compiled products) against the
+    same rows composed here from the model's separate methods:
+    ``∂a/∂q = ∂FD/∂q + s M⁻¹ ∂(Jᵀ f)/∂q``, ``∂a/∂f = s M⁻¹ Jᵀ``."""
+
+    def force_dynamics_derivatives(model, q, v, tau, f, theta, sign):
+        jac = model.jacobian(q)
+        d = model.forward_dynamics_derivatives(q, v, tau + sign * (jac.T @ f), theta)
+        s_minv = sign * d.da_dtau
+        da_dq = d.da_dq + s_minv @ model.jacobian_transpose_derivative(q, f)
+        return ForceDynamicsDerivatives(
+            a=d.a, da_dx=np.hstack((da_dq, d.da_dv, s_minv @ jac.T, d.da_dtheta)))
+
+    def force_forward_dynamics(model, q, v, tau, f, theta, sign):
+        return model.forward_dynamics(q, v, tau + sign * (model.jacobian(q).T @ f), theta)
 
     n = robot.nq
     for s in (1.0, -1.0):

@@ -33,10 +33,8 @@ def test_observer_conforms_on_urdf_robots(pid, name):
 
 @pytest.mark.parametrize("disc", DISCRETISATIONS)
 @pytest.mark.parametrize("side", ["master", "slave"])
-def test_compiled_arm_eaob_conforms(side, disc):
-    from teleobs.fast.arm import ArmEaob
-
+def test_eaob_on_a_pinocchio_arm_conforms(side, disc):
     sc = load_scenario("panda/payload", {"eaob.discretisation": disc})
     model = build_model(sc)
-    obs = build_observer(sc, model, side, ArmEaob)
+    obs = build_observer(sc, model, side)
     check_observer(obs, np.array(sc.robot.q0), sc.dt, model.n_task, model.n_theta, steps=15)

@@ -8,6 +8,14 @@ from teleobs.observers.nicosia import damped_inverse_transpose
 from teleobs.plant import JointState, RobotPlant
 
 
+def _dit(jac, b, threshold, damping):
+    """`damped_inverse_transpose` into a new array."""
+    out = np.empty(jac.shape[0])
+    damped_inverse_transpose(np.asarray(jac, dtype=float), np.asarray(b, dtype=float),
+                             float(threshold), float(damping), out)
+    return out
+
+
 def _settings(**kw):
     base = dict(K1=20 * np.eye(2), K2=200 * np.eye(2), theta=np.array([1.0, 2.0]), dt=1e-3,
                 substeps=2, singular_threshold=0.05, damping=0.05)
@@ -20,13 +28,13 @@ def test_damped_inverse_is_exact_away_from_singularity(rng):
     for _ in range(20):
         q = np.array([rng.uniform(-3, 3), rng.uniform(0.5, 2.5)])
         J, b = m.jacobian(q), rng.normal(size=2)
-        np.testing.assert_allclose(damped_inverse_transpose(J, b, 0.05, 0.05),
+        np.testing.assert_allclose(_dit(J, b, 0.05, 0.05),
                                    np.linalg.solve(J.T, b), rtol=1e-12)
 
 
 def test_damped_inverse_is_finite_and_bounded_at_the_singularity():
     J = Planar2R().jacobian(np.zeros(2))  # stretched arm: rank 1
-    f = damped_inverse_transpose(J, np.array([1.0, 0.5]), 0.05, 0.05)
+    f = _dit(J, np.array([1.0, 0.5]), 0.05, 0.05)
     assert np.all(np.isfinite(f))
     # the least-squares force reproduces the torque in the range of Jᵀ
     np.testing.assert_allclose(J.T @ f, [1.0, 0.5], atol=1e-3)
@@ -34,7 +42,7 @@ def test_damped_inverse_is_finite_and_bounded_at_the_singularity():
 
 def test_exact_inverse_at_the_singularity_is_non_finite():
     J = Planar2R().jacobian(np.zeros(2))
-    assert not np.all(np.isfinite(damped_inverse_transpose(J, np.ones(2), 0.05, 0.0)))
+    assert not np.all(np.isfinite(_dit(J, np.ones(2), 0.05, 0.0)))
 
 
 def test_damping_is_continuous_at_the_threshold():
@@ -45,8 +53,8 @@ def test_damping_is_continuous_at_the_threshold():
                     for q in qs])
     i = int(np.argmax(sig > 0.05))
     b = np.array([0.3, -0.2])
-    lo = damped_inverse_transpose(m.jacobian(np.array([0.3, qs[i - 1]])), b, 0.05, 0.05)
-    hi = damped_inverse_transpose(m.jacobian(np.array([0.3, qs[i]])), b, 0.05, 0.05)
+    lo = _dit(m.jacobian(np.array([0.3, qs[i - 1]])), b, 0.05, 0.05)
+    hi = _dit(m.jacobian(np.array([0.3, qs[i]])), b, 0.05, 0.05)
     assert np.linalg.norm(lo - hi) < 0.05 * np.linalg.norm(hi)
 
 

@@ -12,8 +12,15 @@ FREE = Spring(0.0, np.zeros(2))
 
 
 def _reference(plant, x, tau, dt):
+    # a second implementation: M a = τ + s Jᵀ f − C v − g from the model's separate terms
+    m, th = plant.model, plant.theta
+
     def rhs(t, s):
-        return np.concatenate((s[2:], plant.acceleration(t, s[:2], s[2:], tau)))
+        q, v = s[:2], s[2:]
+        f = plant.agent.force(t, m.forward_kinematics(q), m.jacobian(q) @ v)
+        b = tau + plant.force_sign * m.jacobian(q).T @ f - m.coriolis_matrix(q, v, th) @ v \
+            - m.gravity(q, th)
+        return np.concatenate((v, np.linalg.solve(m.mass_matrix(q, th), b)))
 
     sol = solve_ivp(rhs, (0.0, dt), np.concatenate((x.q, x.v)), method="DOP853", rtol=1e-13,
                     atol=1e-14)
@@ -76,14 +83,13 @@ def test_filtered_step_is_the_response_of_the_prefilter():
     """f(t) = A(1 − e^{−ωt}(1 + ωt)) solves f'' + 2ω f' + ω² f = ω² A with f(0) = f'(0) = 0."""
     op = FilteredStep(np.array([2.0, -1.0]), 2.0)
     t = np.linspace(0.0, 5.0, 5001)
-    f = op.profile(t)
+    f = np.array([op.force(ti, None, None) for ti in t])
     h = t[1] - t[0]
     d1 = np.gradient(f, h, axis=0)
     d2 = np.gradient(d1, h, axis=0)
     resid = d2 + 4.0 * d1 + 4.0 * f - 4.0 * op.amplitude
     assert np.abs(resid[5:-5]).max() < 1e-4
     np.testing.assert_allclose(f[0], 0.0)
-    np.testing.assert_allclose(op.force(1.3, None, None), op.profile(np.array([1.3]))[0])
     np.testing.assert_allclose(f[-1], op.amplitude, rtol=1e-3)
 
 

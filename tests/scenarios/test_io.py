@@ -1,6 +1,5 @@
 """Scenario files: presets, validation, overrides, TOML round trip."""
 
-import math
 import os
 import re
 import time
@@ -98,60 +97,10 @@ def test_parse_override(text, key, value):
     assert parse_override(text) == (key, value)
 
 
-BAD = [
-    ({"environment.stiffness": -1.0}, "environment.stiffness", "must be >= 0"),
-    ({"dt": 0.0}, "dt", "must be > 0"),
-    ({"duration": -5}, "duration", "must be > 0"),
-    ({"dt": "fast"}, "dt", "expected a number"),
-    ({"dt": True}, "dt", "expected a number"),
-    ({"dt": math.nan}, "dt", "must be finite"),
-    ({"duration": math.inf}, "duration", "must be finite"),
-    ({"robot.theta": [1.0]}, "robot.theta", "expected 2 numbers"),
-    ({"robot.theta": [1.0, -2.0]}, "robot.theta", "must be > 0"),
-    ({"robot.link_lengths": 1.0}, "robot.link_lengths", "expected a list"),
-    ({"operator.amplitude": [1.0, math.nan]}, "operator.amplitude", "must be finite"),
-    ({"sensor.noise_variance": -1e-5}, "sensor.noise_variance", "must be >= 0"),
-    ({"eaob.master.Q": [1.0] * 7}, "eaob.master.Q", "expected 8 diagonal"),
-    ({"eaob.master.R": [0.0, 1e-7]}, "eaob.master.R", "must be > 0"),
-    ({"eaob.slave.P0": [1.0] * 7 + [-1.0]}, "eaob.slave.P0", "must be >= 0"),
-    ({"eaob.master.R": [[1.0, 2.0], [0.0, 1.0]]}, "eaob.master.R", "not symmetric"),
-    ({"eaob.master.R": [[1.0, 2.0], [2.0, 1.0]]}, "eaob.master.R", "not positive definite"),
-    ({"eaob.master.R": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]}, "eaob.master.R", "2×2"),
-    ({"eaob.discretisation": "euler"}, "eaob.discretisation", "expected one of"),
-    ({"observer": "kalman"}, "observer", "expected one of"),
-    ({"seed": -1}, "seed", "must be >= 0"),
-    ({"seed": 1.5}, "seed", "expected an integer"),
-    ({"plant.substeps": 0}, "plant.substeps", "must be > 0"),
-    ({"environment.stifness": 3.0}, "environment.stifness", "did you mean 'environment.stiffness'"),
-    ({"controller.master.K_mc": [1, 2, 3]}, "controller.master.K_mc", "expected 2 numbers"),
-    ({"robot": 3}, "robot", "expected a table"),
-    ({"duration": 1e6, "dt": 1e-6}, "duration", "(limits.max_samples = 5000000 allows about"),
-]
-
-
-@pytest.mark.parametrize("changes, key, message", BAD, ids=[b[1] + ":" + b[2] for b in BAD])
-def test_bad_values_name_the_key_and_value(changes, key, message):
-    with pytest.raises(ScenarioError) as exc:
-        load_scenario("paper/nominal", changes)
-    text = str(exc.value)
-    assert text.startswith(key + " = ")
-    assert message in text
-    assert "\n" not in text
-
-
-def test_unknown_preset_and_missing_file():
-    with pytest.raises(ScenarioError, match="unknown preset 'paper/nominl'.*paper/nominal"):
-        load_scenario("paper/nominl")
-    with pytest.raises(ScenarioError, match="does not exist"):
-        load_scenario("no/such/file.toml")
-
-
-def test_toml_syntax_error_is_one_line(tmp_path):
-    bad = tmp_path / "bad.toml"
-    bad.write_text("duration = = 3\n")
-    with pytest.raises(ScenarioError, match="not valid TOML") as exc:
-        load_scenario(str(bad))
-    assert "\n" not in str(exc.value)
+# Malformed values, unknown keys and presets, TOML syntax errors and a --set that is not one
+# key are tested once, through the command line, in tests/test_hostile_input.py (the CLI prints
+# the ScenarioError text as is); every field's invalid values through load_scenario in
+# tests/test_properties.py.
 
 
 def test_defaults_are_paper_nominal_except_name():
@@ -166,27 +115,6 @@ def test_full_covariance_matrix_accepted():
 
 
 # -- one --set, one key; bounded reading and nesting ----------------------------------------
-
-
-@pytest.mark.parametrize("text, message", [
-    ("duration=1\nseed=3", "control character U+000A (line feed) is not allowed (one --set "
-                           "holds one KEY=VALUE)"),
-    ("duration=1\rseed=3", "control character U+000D"),
-    ("name=a\tb", "control character U+0009 (tab)"),
-    ("name=a\x00b", "control character U+0000 (NUL)"),
-    ("name=\udcff", "byte 0xff is not valid UTF-8"),
-    ("name=\ud800", "lone surrogate U+D800"),
-    ("environment.stifness=3", "unknown key (did you mean 'environment.stiffness'?)"),
-    ("eaob.mastr.R=[1e-7, 1e-7]", "unknown key: no section 'eaob.mastr' (did you mean "
-                                  "'eaob.master'?)"),
-    ("dt.x=1", "unknown key (dt is a value, not a section)"),
-    ("seed=" + "9" * 5000, "an integer has more than 4300 digits"),
-], ids=["newline", "return", "tab", "NUL", "not UTF-8", "surrogate", "unknown key",
-        "unknown section", "through a value", "5000 digits"])
-def test_parse_override_refuses_what_is_not_one_key(text, message):
-    with pytest.raises(ScenarioError) as exc:
-        parse_override(text)
-    assert message in str(exc.value) and len(str(exc.value).splitlines()) == 1
 
 
 def test_text_keys_take_any_printable_unicode():

@@ -7,7 +7,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
 
 from teleobs.scenarios import ScenarioError, estimate_run, load_scenario
@@ -17,11 +16,8 @@ from teleobs.simulation.trajectory import SIGNALS
 
 SHORT = {"duration": 0.05}
 CASES = [("paper/nominal", {}, "fast"), ("paper/both", {"sensor.dropout": 0.1}, "fast"),
-         ("paper/noise", {"observer": "nicosia"}, "reference"), ("panda/payload", {}, "fast")]
-
-
-def test_the_widths_name_every_signal_in_order():
-    assert list(scenario_io.RECORD_WIDTHS) == list(SIGNALS)
+         ("paper/noise", {"observer": "nicosia"}, "reference"),
+         ("panda/payload", {}, "reference")]
 
 
 @pytest.mark.parametrize("pid, changes, engine", CASES, ids=[c[0] for c in CASES])
@@ -38,16 +34,15 @@ def test_the_record_width_is_the_real_records(pid, changes, engine):
 def test_the_compiled_engine_is_counted_with_its_draws(changes):
     """The compiled loop's peak: its record, the trajectory's copy, and every input array with
     a row per sample (the noise and fault draws)."""
-    from teleobs.fast import arrays_of
-    from teleobs.fast.loop import N_SIG
+    from teleobs.simulation.engines import ENGINES, n_steps
 
     sc = load_scenario("paper/nominal", {**SHORT, **changes})
-    args = arrays_of(sc)
-    n_steps = args[0]
-    draws = sum(a.size for a in args if isinstance(a, np.ndarray) and a.ndim
-                and a.shape[0] == n_steps) / n_steps
+    _, draws, layout = ENGINES["fast"].params(sc)
+    steps = n_steps(sc)
+    per_sample = sum(a.size for a in draws if a.shape[0] == steps) / steps
     est = estimate_run(sc)
-    assert est.floats == N_SIG * 2 + est.record_width + draws
+    assert est.record_width == layout.width
+    assert est.floats == 2 * est.record_width + per_sample
     assert est.memory_bytes == scenario_io.BASE_BYTES + est.samples * est.floats * 8
 
 

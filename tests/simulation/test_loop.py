@@ -1,11 +1,11 @@
 """The closed loop: determinism, causality, divergence handling, every preset runs."""
 
-import dataclasses
 
 import numpy as np
 import pytest
 
 from teleobs.observers import OBSERVERS
+from teleobs.observers.base import MISSING
 from teleobs.scenarios import load_scenario, preset_ids
 from teleobs.simulation import SIGNALS, Trajectory, build, init, simulate, step
 from teleobs.simulation.runner import check_settled
@@ -15,15 +15,33 @@ def _short(pid="paper/noise", **kw):
     return load_scenario(pid, {"duration": 0.1, **kw})
 
 
-def test_same_seed_same_run_bit_for_bit():
-    a, b = simulate(_short(seed=3)), simulate(_short(seed=3))
+#: the faulty sensor of tests/simulation/test_reliability.py: every random stream in use
+FAULTS = {"sensor.dropout": 0.2, "sensor.outlier_probability": 0.01,
+          "sensor.outlier_scale": 100.0, "sensor.resolution": 9.6e-5}
+
+
+def _faulty(seed):
+    return load_scenario("paper/both", {**FAULTS, "duration": 0.5, "seed": seed})
+
+
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_same_seed_same_run_bit_for_bit(engine):
+    """Measurement noise, dropouts, outliers and quantisation all come from the seed: two runs
+    agree in every signal, every sample's status and the outcome."""
+    a, b = simulate(_faulty(3), engine=engine), simulate(_faulty(3), engine=engine)
+    assert (a.status, a.t_diverged, a.reason) == (b.status, b.t_diverged, b.reason)
+    assert (a.sample_status != 0).any()  # the faults did happen
+    np.testing.assert_array_equal(a.sample_status, b.sample_status)
     for name in SIGNALS:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
 
 
-def test_different_seed_different_noise():
-    a, b = simulate(_short(seed=3)), simulate(_short(seed=4))
+def test_different_seed_different_noise_and_faults():
+    """Both streams follow the seed: the noise, and the faults (the dropouts, which no noise
+    draw affects, unlike the gate's rejections)."""
+    a, b = simulate(_faulty(3)), simulate(_faulty(4))
     assert not np.array_equal(a.y_m, b.y_m)
+    assert not np.array_equal(a.sample_status == MISSING, b.sample_status == MISSING)
 
 
 def test_seed_argument_overrides_scenario_seed():
@@ -40,11 +58,12 @@ def test_controllers_never_see_the_true_force():
     hard = build(load_scenario("paper/nominal", {"environment.stiffness": 500.0,
                                                  "operator.amplitude": [50.0, -50.0]}))
     rng = np.random.default_rng(0)
-    _, rec_soft = step(soft, init(soft), rng)
-    _, rec_hard = step(hard, init(hard), rng)
-    assert not np.allclose(rec_soft.f_e, rec_hard.f_e)
-    np.testing.assert_array_equal(rec_soft.tau_m, rec_hard.tau_m)
-    np.testing.assert_array_equal(rec_soft.tau_s, rec_hard.tau_s)
+    _, row_soft = step(soft, init(soft), rng)
+    _, row_hard = step(hard, init(hard), rng)
+    col = soft.layout.columns
+    assert not np.allclose(row_soft[col("f_e")], row_hard[col("f_e")])
+    np.testing.assert_array_equal(row_soft[col("tau_m")], row_hard[col("tau_m")])
+    np.testing.assert_array_equal(row_soft[col("tau_s")], row_hard[col("tau_s")])
 
 
 def test_record_layout_and_units():
@@ -61,18 +80,31 @@ def test_record_layout_and_units():
     np.testing.assert_allclose(tr.f_h[:, 0], 2.0 * (1 - np.exp(-2 * tr.t) * (1 + 2 * tr.t)))
 
 
+#: Nicosia keeps the nominal θ: under the 20% parameter error of `paper/params` and
+#: `paper/both` its f̂ carries 0.2 J⁻ᵀ M a, which the force law feeds back with a loop gain far
+#: above 1, and the arms run away within 50 ms (README, "Nicosia"). Every other pair completes.
+DIVERGE = {("paper/params", "nicosia"), ("paper/both", "nicosia")}
+
+
 @pytest.mark.parametrize("observer", sorted(OBSERVERS))
 @pytest.mark.parametrize("pid", preset_ids())
 def test_every_preset_runs_with_every_observer(pid, observer):
+    """0.3 s of each preset: a run that completes is `unsettled`, never `ok`, since the default
+    settle window (1 s) judges the whole run, over which the operator's force is still rising
+    from zero (12% of its amplitude at 0.3 s) and f̂_e has not caught up (35% to 900% off,
+    against the 3% tolerance); the pairs of `DIVERGE` stop on the joint-speed limit."""
     tr = simulate(load_scenario(pid, {"duration": 0.3, "observer": observer}))
-    assert tr.status in ("ok", "unsettled", "diverged")
     for name in SIGNALS:
         assert np.all(np.isfinite(getattr(tr, name)))
-    if tr.status != "diverged":
-        assert tr.n_steps == 301
-    else:
-        assert tr.t_diverged is not None and tr.reason
+    if (pid, observer) in DIVERGE:
+        assert tr.status == "diverged", (tr.status, tr.reason)
+        assert 0 < tr.t_diverged < 0.05
+        assert "joint speed" in tr.reason and "limits.max_speed" in tr.reason, tr.reason
         assert tr.n_steps == int(round(tr.t_diverged / tr.dt))
+    else:
+        assert tr.status == "unsettled", (tr.status, tr.reason)
+        assert tr.t_diverged is None and tr.n_steps == 301
+        assert tr.reason.startswith("f_h - f_e^ over the last "), tr.reason
 
 
 def test_divergence_stops_cleanly():
@@ -91,12 +123,10 @@ def test_trajectory_save_load_round_trip(tmp_path):
     tr = simulate(_short())
     tr.save(tmp_path / "t.npz")
     back = Trajectory.load(tmp_path / "t.npz")
-    for f in dataclasses.fields(tr):
-        a, b = getattr(tr, f.name), getattr(back, f.name)
-        if isinstance(a, np.ndarray):
-            np.testing.assert_array_equal(a, b)
-        else:
-            assert a == b, f.name
+    assert back.meta() == tr.meta() and back.engine == "fast"
+    assert list(back.signals) == list(SIGNALS)
+    for name in SIGNALS:
+        np.testing.assert_array_equal(getattr(tr, name), getattr(back, name))
 
 
 def test_settling_judged_on_the_final_window():

@@ -127,22 +127,19 @@ def test_panda_eaob_jacobian_matches_finite_differences(sign, rng):
                             rng.uniform(-1, 1, 7), rng.normal(0, 5, 2), [rng.uniform(0, 3)]))
         tau = rng.normal(0, 10, 7)
         f, F = obs.drift_and_jacobian(x, tau)
-        np.testing.assert_allclose(f, obs.drift(x, tau), rtol=1e-12, atol=1e-12)
-        eps = 1e-6
-        F_fd = np.stack([(obs.drift(x + eps * e, tau) - obs.drift(x - eps * e, tau)) / (2 * eps)
+
+        def aba_drift(xx):
+            # a second implementation of (17a): Pinocchio's ABA, not its derivatives
+            q, v, ff, th = obs.split(xx)
+            return np.concatenate((v, obs.model.force_forward_dynamics(q, v, tau, ff, th, sign),
+                                   np.zeros(3)))
+
+        np.testing.assert_allclose(f, aba_drift(x), rtol=1e-12, atol=1e-10)
+        # the accelerations reach 1e3 rad/s² with ~1e-11 of round-off: a step of 1e-5 keeps the
+        # difference quotient's noise near 1e-6
+        eps = 1e-5
+        F_fd = np.stack([(aba_drift(x + eps * e) - aba_drift(x - eps * e)) / (2 * eps)
                          for e in np.eye(x.size)], axis=1)
         np.testing.assert_allclose(F, F_fd, rtol=1e-5, atol=1e-5)
 
 
-@pytest.mark.parametrize("disc", ["cd-ekf", "discrete", "kalman-bucy"])
-def test_compiled_filter_arithmetic_equals_the_readable_one(disc):
-    """engine="fast" on a URDF robot: the readable loop with `teleobs.fast.arm.ArmEaob`."""
-    sc = load_scenario("panda/payload", {"duration": 0.3, "eaob.discretisation": disc,
-                                         "sensor.noise_variance": 1e-6,
-                                         "sensor.dropout": 0.1})
-    fast, ref = simulate(sc), simulate(sc, engine="reference")
-    assert fast.status == ref.status
-    np.testing.assert_array_equal(fast.sample_status, ref.sample_status)
-    for name in SIGNALS:
-        a, b = getattr(fast, name), getattr(ref, name)
-        assert np.abs(a - b).max(initial=0.0) <= 1e-9 * (1 + np.abs(b).max(initial=0.0)), name

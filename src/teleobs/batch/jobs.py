@@ -29,7 +29,7 @@ class RunSpec:
     seed: int = 0
     changes: tuple[tuple[str, Any], ...] = ()
     keep_trajectory: bool = False
-    engine: str = "fast"
+    engine: str = "auto"
 
     @property
     def key(self) -> str:
@@ -106,7 +106,7 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
         if progress:
             progress(i + 1, len(specs), res.spec.key)
 
-    if specs and any(s.engine == "fast" for s in specs):
+    if specs and any(s.engine != "reference" for s in specs):
         # compile (or load from the cache) once here: forked workers inherit it
         execute(RunSpec(specs[0].preset, specs[0].observer, 0, (("duration", 0.002),)))
     if jobs == 1:

@@ -37,6 +37,7 @@ from .._files import (
 )
 from ..metrics import ERRORS, finite_or_none
 from ..scenarios import dump_scenario, load_scenario
+from ..simulation.engines import EngineError, choose
 from .jobs import ProgressBar, RunResult, RunSpec, run_all
 from .stats import get, summarise
 
@@ -112,6 +113,10 @@ def _specs(scenario: str, points: list[dict[str, Any]], seeds: int,
     hashes, first = [], ""
     for i, point in enumerate(points):
         sc = load_scenario(scenario, point)
+        try:
+            choose(sc, engine)
+        except EngineError as exc:
+            raise SweepError(f"{exc} (grid point {i}: {point})" if point else str(exc)) from None
         toml = dump_scenario(sc)
         first = first or toml
         hashes.append(hashlib.sha256(toml.encode()).hexdigest())
@@ -254,13 +259,14 @@ def _kept_runs(staging: Path, keys: set[str]) -> dict[str, dict[str, Any]]:
         if not path.name.endswith(".json") or path.name.startswith("."):
             continue  # a run file set aside earlier, or one cut off mid-write
         rec, reason = _read_run(path)
-        if reason is None and (rec["key"] not in keys or path != _run_file(staging, rec["key"])):
-            continue  # not a run of this sweep
         if reason is not None:
             bad[reason] = bad.get(reason, 0) + 1
             _set_aside(path)
-        else:
-            done[rec["key"]] = rec
+            continue
+        assert rec is not None  # _read_run gives a record exactly when it gives no reason
+        if rec["key"] not in keys or path != _run_file(staging, rec["key"]):
+            continue  # not a run of this sweep
+        done[rec["key"]] = rec
     if bad:
         reasons = ", ".join(f"{n} {r}" for r, n in sorted(bad.items()))
         n = sum(bad.values())
@@ -319,7 +325,7 @@ def _set_aside(path: Path) -> None:
 
 def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | None = None,
           grid: dict[str, list[Any]] | None = None, jobs: int | None = None,
-          engine: str = "fast", force: bool = False, quiet: bool = False,
+          engine: str = "auto", force: bool = False, quiet: bool = False,
           resume: bool = False, command: str = "") -> dict[str, Any]:
     """Run ``scenario`` for seeds ``0 … seeds−1`` at every grid point; write ``out``.
 
@@ -415,11 +421,15 @@ def _tables(specs: list[tuple[int, RunSpec]], points: list[dict[str, Any]], gkey
                "diverged": sum(m["status"] == "diverged" for m in ms)}
         for c in cols:
             path, axis = c.rsplit(".", 1)
-            s = summarise(ms, path)
+            summary = summarise(ms, path)
+            mean, half = summary.mean, summary.half_width
             a = int(axis) - 1
-            inside = s.mean is not None and a < len(s.mean)
-            row[f"{c}.mean"] = s.mean[a] if inside else None
-            row[f"{c}.ci95"] = s.half_width[a] if inside and s.half_width else None
+            if mean is not None and a < len(mean):
+                row[f"{c}.mean"] = mean[a]
+                row[f"{c}.ci95"] = half[a] if half else None
+            else:
+                row[f"{c}.mean"] = None
+                row[f"{c}.ci95"] = None
         summary_rows.append(row)
     return run_rows, summary_rows
 

@@ -1,13 +1,16 @@
-"""The communication channel between the two sides (ideal: delivered unchanged, same sample).
+"""The communication channel between the two sides.
 
-``step(state, packet) -> (state, delivered)``. The paper assumes an ideal channel; the state is
-there so a delayed or lossy channel can keep its buffer without changing the loop.
+Protocol (`Channel`): ``state = ch.init()``, then once per sample
+``state, delivered = ch.step(state, t, packet)``: the packet sent at ``t`` goes in, and what
+arrives at ``t`` comes out: a packet, or None when nothing arrives in this period (the receiver
+then keeps the last packet delivered). The paper assumes an ideal channel: everything arrives
+unchanged within the same sample.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 from .._types import Vector
 
@@ -28,18 +31,30 @@ class SlaveToMaster:
     f_e: Vector
 
 
+class Channel(Protocol):
+    """One direction of the link."""
+
+    def init(self) -> Any:
+        """The state before the first packet."""
+        ...
+
+    def step(self, state: Any, t: float, packet: Any) -> tuple[Any, Any | None]:
+        """Send ``packet`` at ``t``; return the new state and what arrives at ``t``."""
+        ...
+
+
 class IdealChannel:
-    """Delivers every packet unchanged within the same sample."""
+    """Delivers every packet unchanged within the same sample (stateless)."""
 
     def init(self) -> None:
         """Stateless."""
-        return None
 
-    def step(self, state: None, packet: Any) -> tuple[None, Any]:
+    def step(self, state: None, t: float, packet: Any) -> tuple[None, Any]:
         """Deliver ``packet`` now."""
         return None, packet
 
 
+#: the registry of channels (`build` and the engines read it)
 CHANNELS = {"ideal": IdealChannel}
 
-__all__ = ["CHANNELS", "IdealChannel", "MasterToSlave", "SlaveToMaster"]
+__all__ = ["CHANNELS", "Channel", "IdealChannel", "MasterToSlave", "SlaveToMaster"]

@@ -3,14 +3,15 @@
 ::
 
     T_m = M(q̂,θ̂) a_m + C(q̂,v̂,θ̂) v̂ + g(q̂,θ̂) − J(q̂)ᵀ f̂_h                    (11)
-    a_m = −K_md v̂ + K_mp (q_f − q̂)                                          (13a)
+    a_m = −K_md v̂ + K_mp (q_ref + q_f − q̂)                                  (13a)
     q_f = K_mc J(q̂)ᵀ (f̂_h − f̂_e) + K_mic ∫₀ᵗ J(q̂)ᵀ (f̂_h − f̂_e) dτ           (13b)
 
 All inputs are estimates: ``q̂, v̂, θ̂, f̂_h`` from the master's observer and ``f̂_e`` as delivered
 by the channel from the slave's. The integral is accumulated by the rectangle rule, one sample
-period at a time, including the current sample.
+period at a time, including the current sample. ``q_ref`` is zero in the paper.
 
-Inputs: `ForceEstimate` (master), ``f_e_hat`` (N, (m,)). State: `MasterState`. Output: ``T_m``.
+Inputs: the time, `ForceEstimate` (master), the last delivered `SlaveToMaster`. State:
+`MasterState`. Output: ``T_m``. The law is the driver `master_torque`.
 """
 
 from __future__ import annotations
@@ -19,8 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._jit import njit
+from .._linalg import mtv, mv
 from .._types import Matrix, Vector
-from ..model import ManipulatorModel
+from ..channel import SlaveToMaster
+from ..model import ManipulatorModel, driver_for
+from ..model.planar2r_kernels import inverse_dynamics, jacobian
 from ..observers import ForceEstimate
 
 
@@ -42,6 +47,41 @@ class MasterState:
     integral: Vector
 
 
+def master_work(n: int, m: int) -> tuple:
+    """Scratch arrays of `master_torque`."""
+    return np.empty((m, n)), np.empty(m), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+
+
+@njit(inline="always")
+def master_torque(model, q, v, f_h, f_e, theta, integral, K_mc, K_mic, K_md, K_mp, dt, q_ref,
+                  work, tau):
+    """(11), (13): ``T_m`` into ``tau``, the integral of (13b) updated in place."""
+    J, d, err, u, w, a_m = work
+    n = q.size
+    jacobian(model, q, J)
+    for c in range(d.size):
+        d[c] = f_h[c] - f_e[c]
+    # err = Jᵀ (f̂_h − f̂_e)
+    mtv(J, d, err)
+    for i in range(n):
+        integral[i] = integral[i] + dt * err[i]
+    # q_f = K_mc err + K_mic ∫ err, kept in u
+    mv(K_mc, err, u)
+    mv(K_mic, integral, w)
+    for i in range(n):
+        u[i] = u[i] + w[i]
+    mv(K_md, v, w)
+    for i in range(n):
+        err[i] = (q_ref[i] + u[i]) - q[i]
+    mv(K_mp, err, a_m)
+    for i in range(n):
+        a_m[i] = -w[i] + a_m[i]
+    inverse_dynamics(model, q, v, a_m, theta, tau)
+    mtv(J, f_h, w)
+    for i in range(n):
+        tau[i] = tau[i] - w[i]
+
+
 class MasterForceController:
     """(11), (13): the master makes the estimated environment force follow the operator's."""
 
@@ -50,24 +90,25 @@ class MasterForceController:
         self.model = model
         self.gains = gains
         self.dt = dt
-        # (13a) about q_ref: a_m = −K_md v̂ + K_mp (q_ref + q_f − q̂); the paper's q_ref = 0
         self.q_ref = np.zeros(model.nq) if q_ref is None else np.asarray(q_ref, dtype=float)
+        self._torque = driver_for(master_torque, model)
 
     def init(self) -> MasterState:
         """Zero integral."""
         return MasterState(np.zeros(self.model.nq))
 
-    def step(self, state: MasterState, est: ForceEstimate,
-             f_e_hat: Vector) -> tuple[MasterState, Vector]:
-        """The torque ``T_m`` to hold over the next sample period."""
-        g = self.gains
-        jt = self.model.jacobian(est.q).T
-        err = jt @ (est.f - f_e_hat)
-        integral = state.integral + self.dt * err
-        q_f = g.K_mc @ err + g.K_mic @ integral
-        a_m = -g.K_md @ est.v + g.K_mp @ ((self.q_ref + q_f) - est.q)
-        tau = self.model.inverse_dynamics(est.q, est.v, a_m, est.theta) - jt @ est.f
+    def step(self, state: MasterState, t: float, est: ForceEstimate,
+             packet: SlaveToMaster) -> tuple[MasterState, Vector]:
+        """The torque ``T_m`` to hold over ``[t, t + dt)``, from the master's estimate and the
+        slave's last delivered ``f̂_e``."""
+        g, model = self.gains, self.model
+        integral = state.integral.copy()
+        tau = np.empty(model.nq)
+        self._torque(model.params, est.q, est.v, est.f, np.ascontiguousarray(packet.f_e),
+                     est.theta, integral, g.K_mc, g.K_mic, g.K_md, g.K_mp, float(self.dt),
+                     self.q_ref, master_work(model.nq, model.n_task), tau)
         return MasterState(integral), tau
 
 
-__all__ = ["MasterForceController", "MasterGains", "MasterState"]
+__all__ = ["MasterForceController", "MasterGains", "MasterState", "master_torque",
+           "master_work"]

@@ -9,15 +9,22 @@
 estimate under the master torque of the last sample period, delivered with ``q̂_m`` and
 ``v̂_m`` by the channel.
 
-Inputs: `ForceEstimate` (slave), the master's ``q̂, v̂, â``. State: none. Output: ``T_s``.
+Inputs: the time, `ForceEstimate` (slave), the last delivered `MasterToSlave`. State: none.
+Output: ``T_s``. The law is the driver `slave_torque`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
+from .._jit import njit
+from .._linalg import mtv, mv
 from .._types import Matrix, Vector
-from ..model import ManipulatorModel
+from ..channel import MasterToSlave
+from ..model import ManipulatorModel, driver_for
+from ..model.planar2r_kernels import inverse_dynamics, jacobian
 from ..observers import ForceEstimate
 
 
@@ -29,24 +36,51 @@ class SlaveGains:
     K_sp: Matrix
 
 
+def slave_work(n: int, m: int) -> tuple:
+    """Scratch arrays of `slave_torque`."""
+    return np.empty((m, n)), np.empty(n), np.empty(n), np.empty(n)
+
+
+@njit(inline="always")
+def slave_torque(model, q, v, f, theta, q_m, v_m, a_m, K_sd, K_sp, work, tau):
+    """(12), (14): ``T_s`` into ``tau``."""
+    J, d, u, a_s = work
+    n = q.size
+    for i in range(n):
+        d[i] = v_m[i] - v[i]
+    mv(K_sd, d, u)
+    for i in range(n):
+        d[i] = q_m[i] - q[i]
+    mv(K_sp, d, a_s)
+    for i in range(n):
+        a_s[i] = (a_m[i] + u[i]) + a_s[i]
+    inverse_dynamics(model, q, v, a_s, theta, tau)
+    jacobian(model, q, J)
+    mtv(J, f, u)
+    for i in range(n):
+        tau[i] = tau[i] + u[i]
+
+
 class SlavePositionController:
     """(12), (14): PD tracking of the master's estimated joint trajectory with inverse dynamics."""
 
     def __init__(self, model: ManipulatorModel, gains: SlaveGains):
         self.model = model
         self.gains = gains
+        self._torque = driver_for(slave_torque, model)
 
     def init(self) -> None:
         """Stateless."""
-        return None
 
-    def step(self, state: None, est: ForceEstimate, q_m: Vector, v_m: Vector,
-             a_m: Vector) -> tuple[None, Vector]:
-        """The torque ``T_s`` to hold over the next sample period."""
-        g = self.gains
-        a_s = a_m + g.K_sd @ (v_m - est.v) + g.K_sp @ (q_m - est.q)
-        tau = self.model.inverse_dynamics(est.q, est.v, a_s, est.theta)
-        return None, tau + self.model.jacobian(est.q).T @ est.f
+    def step(self, state: None, t: float, est: ForceEstimate,
+             packet: MasterToSlave) -> tuple[None, Vector]:
+        """The torque ``T_s`` to hold over ``[t, t + dt)``, from the slave's estimate and the
+        master's last delivered ``(q̂_m, v̂_m, â_m)``."""
+        g, model = self.gains, self.model
+        tau = np.empty(model.nq)
+        self._torque(model.params, est.q, est.v, est.f, est.theta, packet.q, packet.v,
+                     packet.a, g.K_sd, g.K_sp, slave_work(model.nq, model.n_task), tau)
+        return None, tau
 
 
-__all__ = ["SlaveGains", "SlavePositionController"]
+__all__ = ["SlaveGains", "SlavePositionController", "slave_torque", "slave_work"]

@@ -1,7 +1,8 @@
-"""The remote environment: a spring anchored at ``rest`` (4.3.1).
+"""The remote environment: a spring anchored at ``rest`` (4.3.1), or a one-sided wall.
 
 ``f_e = k (Z_s − rest)`` per axis. The paper uses ``k = 5 N/m`` and ``rest = (1, 1) m``; it acts
 everywhere (there is no free-space region), so at ``q = 0`` the slave already feels ``(5, −5) N``.
+The equations are `forces.agent_force`'s.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._types import Vector
+from .forces import SPRING, WALL, agent_force
 
 
 @dataclass(frozen=True, slots=True)
@@ -20,9 +22,19 @@ class Spring:
     stiffness: float
     rest: Vector
 
+    kind = SPRING
+
+    @property
+    def params(self) -> Vector:
+        """``[k, rest…]`` (`forces.agent_force`)."""
+        return np.array([self.stiffness, *np.asarray(self.rest, dtype=float)])
+
     def force(self, t: float, z: Vector, zdot: Vector) -> Vector:
         """``k (z − rest)``: the force the slave exerts on the environment, N."""
-        return self.stiffness * (z - self.rest)
+        out = np.empty(np.size(self.rest))
+        z = np.asarray(z, dtype=float)
+        agent_force(self.kind, self.params, float(t), z, z, out)  # the force ignores zdot
+        return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,13 +46,23 @@ class Wall:
     point: Vector
     normal: Vector
 
+    kind = WALL
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "normal", self.normal / np.linalg.norm(self.normal))
 
+    @property
+    def params(self) -> Vector:
+        """``[k, point…, normal…]`` (`forces.agent_force`)."""
+        return np.array([self.stiffness, *np.asarray(self.point, dtype=float),
+                         *np.asarray(self.normal, dtype=float)])
+
     def force(self, t: float, z: Vector, zdot: Vector) -> Vector:
         """The force the slave exerts on the wall, N (along the normal, pushing only)."""
-        depth = float((z - self.point) @ self.normal)
-        return self.stiffness * max(depth, 0.0) * self.normal
+        out = np.empty(np.size(self.point))
+        z = np.asarray(z, dtype=float)
+        agent_force(self.kind, self.params, float(t), z, z, out)  # the force ignores zdot
+        return out
 
 
 __all__ = ["Spring", "Wall"]

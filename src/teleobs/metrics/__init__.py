@@ -46,6 +46,7 @@ def compute_metrics(traj: Trajectory) -> dict[str, Any]:
         "t_diverged": traj.t_diverged,
         "reason": traj.reason,
         "observer": traj.observer,
+        "engine": traj.engine,
         "seed": traj.seed,
         "duration": traj.duration,
         "simulated": float(traj.t[-1]) if traj.n_steps else 0.0,

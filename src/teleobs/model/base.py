@@ -14,11 +14,11 @@ Shapes: ``n`` joints (``nq``), ``m`` task coordinates of the end effector (``n_t
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
-import numpy as np
-
+from .._jit import python_of, python_twin
 from .._types import Matrix, Vector
 
 
@@ -47,27 +47,23 @@ class ForceDynamicsDerivatives:
     da_dx: Matrix
 
 
-def force_forward_dynamics(model: ManipulatorModel, q: Vector, v: Vector, tau: Vector,
-                           f: Vector, theta: Vector, sign: float) -> Vector:
-    """``a = FD(q, v, τ + s J(q)ᵀ f, θ)`` from a model's own methods."""
-    return model.forward_dynamics(q, v, tau + sign * (model.jacobian(q).T @ f), theta)
-
-
-def force_dynamics_derivatives(model: ManipulatorModel, q: Vector, v: Vector, tau: Vector,
-                               f: Vector, theta: Vector, sign: float) -> ForceDynamicsDerivatives:
-    """`ForceDynamicsDerivatives` from a model's separate derivatives:
-    ``∂a/∂q = ∂FD/∂q + s M⁻¹ ∂(Jᵀ f)/∂q``, ``∂a/∂f = s M⁻¹ Jᵀ``."""
-    jac = model.jacobian(q)
-    d = model.forward_dynamics_derivatives(q, v, tau + sign * (jac.T @ f), theta)
-    s_minv = sign * d.da_dtau
-    da_dq = d.da_dq + s_minv @ model.jacobian_transpose_derivative(q, f)
-    return ForceDynamicsDerivatives(
-        a=d.a, da_dx=np.hstack((da_dq, d.da_dv, s_minv @ jac.T, d.da_dtheta)))
-
-
 @runtime_checkable
 class ManipulatorModel(Protocol):
     """Rigid-body model of one serial arm: ``M(q,θ) a + C(q,v,θ) v + g(q,θ) = τ``."""
+
+    #: the first argument of the model's kernels (`planar2r_kernels`: ``[l1, l2, gx, gy]``;
+    #: a Pinocchio arm: the arm itself)
+    params: Any
+
+    #: None when the drivers may call the compiled closed-form kernels on ``params``; else the
+    #: functions of the drivers' model interface (``fk``, ``jacobian``, ``forward_dynamics``,
+    #: ``inverse_dynamics``, ``force_accel``, ``force_rows``) to bind in their Python twins
+    kernels: Mapping[str, Any] | None
+
+    def instance(self) -> ManipulatorModel:
+        """A model for one user (a plant, an observer, a controller): same description, its
+        own scratch data and parameters, so that no two users share mutable state."""
+        ...
 
     @property
     def nq(self) -> int:
@@ -129,16 +125,25 @@ class ManipulatorModel(Protocol):
 
     def force_forward_dynamics(self, q: Vector, v: Vector, tau: Vector, f: Vector,
                                theta: Vector, sign: float) -> Vector:
-        """Forward dynamics under an end-effector force ``s f``: ``FD(q, v, τ + s Jᵀ f, θ)``
-        (`force_forward_dynamics` composes it)."""
+        """Forward dynamics under an end-effector force ``s f``: ``FD(q, v, τ + s Jᵀ f, θ)``."""
         ...
 
     def force_dynamics_derivatives(self, q: Vector, v: Vector, tau: Vector, f: Vector,
                                    theta: Vector, sign: float) -> ForceDynamicsDerivatives:
         """Forward dynamics under an end-effector force ``s f`` and its partials (see
-        `ForceDynamicsDerivatives`; `force_dynamics_derivatives` composes them)."""
+        `ForceDynamicsDerivatives`)."""
         ...
 
 
-__all__ = ["DynamicsDerivatives", "ForceDynamicsDerivatives", "ManipulatorModel",
-           "force_dynamics_derivatives", "force_forward_dynamics"]
+def driver_for(kernel: Any, model: ManipulatorModel, **bindings: Any) -> Any:
+    """A component's driver for ``model``: the compiled kernel itself for a model whose
+    ``kernels`` is None (the closed-form arm) and no other ``bindings``, else its Python twin
+    with the model's own functions and ``bindings`` bound (`_jit.python_twin`)."""
+    if model.kernels is None and not bindings:
+        return kernel
+    names = python_of(kernel).__code__.co_names
+    bound = {name: fn for name, fn in (model.kernels or {}).items() if name in names}
+    return python_twin(kernel, **bound, **bindings)
+
+
+__all__ = ["DynamicsDerivatives", "ForceDynamicsDerivatives", "ManipulatorModel", "driver_for"]

@@ -19,6 +19,11 @@ Task space: the position of the tool frame's origin in world axes, restricted to
 ``J`` is the matching rows of its ``LOCAL_WORLD_ALIGNED`` frame Jacobian. ``∂(Jᵀ f)/∂q`` is
 analytic for revolute joints: with ``z_k`` the joint axes and ``J_k`` the Jacobian columns
 (world axes), ``∂J_i/∂q_j = z_min(i,j) × J_max(i,j)``.
+
+Model and data: the description (the Pinocchio model, frame, axes, parameterisation) is built
+once; `PinocchioArm.instance` gives each user (the true plant, each observer, each controller)
+its own copy of the model's inertias and its own ``pinocchio.Data``, so that no two users share
+mutable state. The drivers of the components reach an arm through `KERNELS`.
 """
 
 from __future__ import annotations
@@ -82,6 +87,7 @@ class PinocchioArm:
         # fw = S f: the task force in world axes
         self._S = np.eye(3)[:, list(self.axes)]
 
+    kernels: dict | None = None  # `KERNELS`, set below
     # -- sizes -------------------------------------------------------------------------------
 
     @property
@@ -100,20 +106,22 @@ class PinocchioArm:
         return int(self.B.shape[1])
 
     @property
-    def frame_id(self) -> int:
-        """Pinocchio's index of the tool frame."""
-        return int(self.fid)
+    def params(self) -> PinocchioArm:
+        """The first argument of `KERNELS`: the arm itself."""
+        return self
 
-    @property
-    def axes_index(self) -> np.ndarray:
-        """``axes`` as an int64 array (for compiled callers)."""
-        return self._axes
-
-    def pinocchio_model(self, theta: Vector) -> tuple[pin.Model, pin.Data]:
-        """The Pinocchio model with the inertias of ``θ``, and its data (for callers that run
-        Pinocchio's algorithms themselves, `teleobs.fast.arm`)."""
-        self._set(theta)
-        return self.model, self.data
+    def instance(self) -> PinocchioArm:
+        """The same arm for another user: its own model copy (the inertias follow each
+        user's θ) and its own data; the phantom models are shared (never changed)."""
+        arm = object.__new__(PinocchioArm)
+        arm.__dict__.update(self.__dict__)
+        arm.model = self.model.copy()
+        arm.data = arm.model.createData()
+        if self._phantoms is not None:
+            arm._phantoms = [(model, model.createData()) for model, _ in self._phantoms]
+        arm._jq_key = b""
+        arm._J6 = np.zeros_like(self._J6)
+        return arm
 
     def _set(self, theta: Vector) -> None:
         key = np.asarray(theta, dtype=float).tobytes()
@@ -208,18 +216,23 @@ class PinocchioArm:
 
 
     def force_dynamics_derivatives(self, q: Vector, v: Vector, tau: Vector, f: Vector,
-                                   theta: Vector, sign: float) -> ForceDynamicsDerivatives:
+                                   theta: Vector, sign: float, a: Vector | None = None,
+                                   rows: Matrix | None = None) -> ForceDynamicsDerivatives:
         """`ForceDynamicsDerivatives` in one pass: one frame Jacobian, ABA derivatives at
         ``τ + s Jᵀ f``, the regressor at the resulting ``a``, and the products that make the
-        rows of (19) compiled (`arm_kernels.acceleration_rows`)."""
+        rows of (19) compiled (`arm_kernels.acceleration_rows`); into ``a`` and ``rows`` when
+        given."""
         self._set(theta)
         J6 = self._frame_jacobian(q)
         f = np.asarray(f, dtype=float)
         pin.computeABADerivatives(self.model, self.data, q, v, self._applied(tau, J6, f, sign))
-        a = self.data.ddq.copy()
-        rows = np.empty((a.size, 2 * a.size + f.size + self.n_theta))
+        if a is None:
+            a = np.empty(self.nq)
+        a[:] = self.data.ddq
+        if rows is None:
+            rows = np.empty((a.size, 2 * a.size + f.size + self.n_theta))
         acceleration_rows(self.data.Minv, self.data.ddq_dq, self.data.ddq_dv, J6,
-                          self.regressor(q, v, a), f, sign, self._axes, rows)
+                          self.regressor(q, v, a), f, float(sign), self._axes, rows)
         return ForceDynamicsDerivatives(a=a, da_dx=rows)
 
     def force_forward_dynamics(self, q: Vector, v: Vector, tau: Vector, f: Vector,
@@ -234,6 +247,44 @@ class PinocchioArm:
         out = np.empty(tau.size)
         applied_torque(tau, J6, f, self._axes, sign, out)
         return out
+
+
+# -- the model interface of the drivers (as `planar2r_kernels`'): Python, since Pinocchio's
+# algorithms cannot be called from compiled code
+
+
+def _fk(arm: PinocchioArm, q: Vector, out: Vector) -> None:
+    out[:] = arm.forward_kinematics(q)
+
+
+def _jacobian(arm: PinocchioArm, q: Vector, out: Matrix) -> None:
+    out[:] = arm.jacobian(q)
+
+
+def _forward_dynamics(arm: PinocchioArm, q: Vector, v: Vector, tau: Vector, theta: Vector,
+                      out: Vector) -> None:
+    out[:] = arm.forward_dynamics(q, v, tau, theta)
+
+
+def _inverse_dynamics(arm: PinocchioArm, q: Vector, v: Vector, a: Vector, theta: Vector,
+                      out: Vector) -> None:
+    out[:] = arm.inverse_dynamics(q, v, a, theta)
+
+
+def _force_accel(arm: PinocchioArm, q: Vector, v: Vector, tau: Vector, f: Vector,
+                 theta: Vector, sign: float, out: Vector) -> None:
+    out[:] = arm.force_forward_dynamics(q, v, tau, f, theta, sign)
+
+
+def _force_rows(arm: PinocchioArm, q: Vector, v: Vector, tau: Vector, f: Vector,
+                theta: Vector, sign: float, a_out: Vector, A: Matrix) -> None:
+    arm.force_dynamics_derivatives(q, v, tau, f, theta, sign, a_out, A)
+
+
+KERNELS = {"fk": _fk, "jacobian": _jacobian, "forward_dynamics": _forward_dynamics,
+           "inverse_dynamics": _inverse_dynamics, "force_accel": _force_accel,
+           "force_rows": _force_rows}
+PinocchioArm.kernels = KERNELS
 
 
 def _phantoms(model: pin.Model, B: Matrix) -> list[tuple[pin.Model, pin.Data]] | None:

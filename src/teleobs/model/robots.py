@@ -21,6 +21,8 @@ from typing import IO
 import numpy as np
 import pinocchio as pin
 
+from .registry import SHIPPED as ROBOTS  # name -> (file, tool frame, joints locked at 0)
+
 #: a URDF file is read up to this size (the shipped Panda's is 20 kB)
 MAX_URDF_BYTES = 16 << 20
 #: joint elements (any type, fixed ones included) a URDF may hold before it is parsed
@@ -42,13 +44,6 @@ class RobotError(ValueError):
     def __init__(self, key: str, message: str):
         super().__init__(message)
         self.key = key
-
-#: name -> (shipped file, tool frame, joints locked at 0)
-ROBOTS = {
-    "panda": ("panda.urdf", "panda_hand_tcp", ("panda_finger_joint1", "panda_finger_joint2")),
-    "ur5": ("ur5_robot.urdf", "tool0", ()),
-}
-
 
 def robot_file(name: str) -> Path:
     """The shipped URDF of ``name`` (see `ROBOTS`)."""

@@ -1,8 +1,19 @@
-"""Force observers: each estimates one arm's external force from position samples alone."""
+"""Force observers: each estimates one arm's external force from position samples alone.
+
+`OBSERVERS` is the registry (``observer`` key): each entry is a class with the protocol of
+`base.ForceObserver` and ``from_scenario(sc, model, side, sign)``. Adding an observer is its
+module, its entry here and, for the compiled engine, its kernel call in `simulation.compiled`.
+"""
 
 from .base import ForceEstimate, ForceObserver, Measurement
 from .checks import check_observer
-from .eaob import DISCRETISATIONS, EaobSettings, EaobState, ExtendedActiveObserver
+from .eaob import (
+    DISCRETISATIONS,
+    EaobSettings,
+    EaobState,
+    ExtendedActiveObserver,
+    gate_threshold,
+)
 from .nicosia import NicosiaObserver, NicosiaSettings, NicosiaState, damped_inverse_transpose
 
 OBSERVERS = {"eaob": ExtendedActiveObserver, "nicosia": NicosiaObserver}
@@ -10,5 +21,5 @@ OBSERVERS = {"eaob": ExtendedActiveObserver, "nicosia": NicosiaObserver}
 __all__ = [
     "DISCRETISATIONS", "OBSERVERS", "EaobSettings", "EaobState", "ExtendedActiveObserver",
     "ForceEstimate", "ForceObserver", "Measurement", "NicosiaObserver", "NicosiaSettings",
-    "NicosiaState", "check_observer", "damped_inverse_transpose",
+    "NicosiaState", "check_observer", "damped_inverse_transpose", "gate_threshold",
 ]

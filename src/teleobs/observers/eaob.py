@@ -19,6 +19,10 @@ Its exact Jacobian (19), with ``a`` the drift's acceleration and ``τ = T + s J�
 Measurement (17b): ``y = H x + η``, ``H = [I 0 0 0]``. The ``∓`` signs printed in (9) and (19)
 are not used: ``F`` is the derivative of this drift, checked against finite differences.
 
+The step is one compiled driver, `eaob_kernels.eaob_step` (the filter operations in
+`ekf_kernels`, the model's rows of (19) from its kernels); this class is its readable interface.
+`observers.ekf` is a dense numpy EKF kept as the tests' oracle.
+
 Discretisations (``discretisation``), all with the torque held over the sample period:
 
 ``"cd-ekf"`` (default)
@@ -33,7 +37,8 @@ Discretisations (``discretisation``), all with the torque held over the sample p
 ``"kalman-bucy"``
     (18a)-(18b) as printed: the continuous filter integrated between samples, with the newest
     sample ``y_k`` held over the interval that ends at it. ``Q``, ``R`` are intensities. A
-    continuous filter absorbs samples only over time, so the first sample changes nothing.
+    continuous filter absorbs samples only over time, so the first sample changes nothing. The
+    innovation gate uses the sampled equivalent ``R / Ts``.
     Explicit RK4 on this Riccati ODE is stable only while ``h λ_max(P_qq R⁻¹)`` stays below
     about 2.8 (``h`` the RK4 step): a prior far above ``R / h`` blows up, and the run stops as
     diverged (the other two forms take any prior).
@@ -46,15 +51,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from scipy.special import chdtri
 
-from .._types import Matrix, Vector
-from ..model import ManipulatorModel
-from . import ekf
-from .base import MISSING, REJECTED, USED, ForceEstimate, Measurement
+from .._types import Matrix, Vector, as_matrix
+from ..model import ManipulatorModel, driver_for
+from .base import USED, ForceEstimate, Measurement
+from .eaob_kernels import eaob_step, eaob_work
 
-DISCRETISATIONS = ("kalman-bucy", "cd-ekf", "discrete")
+DISCRETISATIONS = ("kalman-bucy", "cd-ekf", "discrete")  # codes of `eaob_kernels`
+
+
+def gate_threshold(probability: float, n: int) -> float:
+    """The chi²(n) quantile at ``probability``: the largest normalised innovation squared a
+    sample may have (``inf`` for ``probability = 1``, no gate)."""
+    return float(chdtri(n, 1.0 - probability)) if probability < 1.0 else math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,17 +99,13 @@ class EaobState:
 
 class ExtendedActiveObserver:
     """EAOB on one arm (module docstring). Inputs: `Measurement`; outputs: `ForceEstimate`;
-    state: `EaobState`.
+    state: `EaobState`. The object holds only its settings: it is re-entrant.
 
     Parameters
     ----------
     model : the observer's model of the arm (its own, possibly wrong, ``θ`` is a state).
     settings : `EaobSettings`.
     force_sign : +1 on the master (estimates ``f_h``), −1 on the slave (estimates ``f_e``).
-
-    `step` is written in four filter operations, `_predict`, `_absorb`, `_nis` and `_correct`
-    (the `observers.ekf` functions on this model); a compiled twin overrides those alone
-    (`teleobs.fast.arm.ArmEaob`).
     """
 
     def __init__(self, model: ManipulatorModel, settings: EaobSettings, force_sign: float):
@@ -109,41 +118,48 @@ class ExtendedActiveObserver:
         n, m, p = model.nq, model.n_task, model.n_theta
         self.n, self.m, self.p = n, m, p
         self.nx = 2 * n + m + p
-        self.H = np.hstack((np.eye(n), np.zeros((n, self.nx - n))))
+        self.code = DISCRETISATIONS.index(settings.discretisation)
         self.R_inv = np.linalg.inv(settings.R)
-        # sampled measurement covariance of each discretisation
-        self.R_d = settings.R / settings.dt if settings.discretisation == "cd-ekf" else settings.R
-        self._zero_Q = np.zeros((self.nx, self.nx))
-        self._F0 = np.zeros((self.nx, self.nx))
-        self._F0[:n, n:2 * n] = np.eye(n)
-        self._f0 = np.zeros(self.nx)
+        # the sampled measurement covariance: R read as an intensity unless "discrete"
+        self.R_d = settings.R if settings.discretisation == "discrete" else settings.R / settings.dt
+        self._Q = np.ascontiguousarray(settings.Q, dtype=float)
+        self._step = driver_for(eaob_step, model)
+
+    @classmethod
+    def from_scenario(cls, sc: Any, model: ManipulatorModel, side: str,
+                      force_sign: float) -> ExtendedActiveObserver:
+        """The EAOB of one side (``"master"``, ``"slave"``) as a scenario's ``eaob`` section
+        says; its θ̂ starts at ``model.theta_scale`` times the true θ."""
+        cfg = getattr(sc.eaob, side)
+        settings = EaobSettings(
+            Q=as_matrix(cfg.Q), R=as_matrix(cfg.R), P0=as_matrix(cfg.P0),
+            theta0=sc.model.theta_scale * np.array(sc.robot.theta, dtype=float),
+            f0=np.array(cfg.f0, dtype=float), dt=sc.dt, discretisation=sc.eaob.discretisation,
+            substeps=sc.eaob.substeps, gate=gate_threshold(sc.eaob.gate, model.nq))
+        return cls(model, settings, force_sign)
 
     def split(self, x: Vector) -> tuple[Vector, Vector, Vector, Vector]:
         """``(q, v, f, θ)`` views of a state vector."""
         n, m = self.n, self.m
         return x[:n], x[n:2 * n], x[2 * n:2 * n + m], x[2 * n + m:]
 
-    def drift(self, x: Vector, tau: Vector) -> Vector:
-        """``f(x, T)`` of (17a)."""
-        n = self.n
-        q, v, f, theta = self.split(x)
-        fx = self._f0.copy()
-        fx[:n] = v
-        fx[n:2 * n] = self.model.force_forward_dynamics(q, v, tau, f, theta, self.force_sign)
-        return fx
-
     def drift_and_jacobian(self, x: Vector, tau: Vector) -> tuple[Vector, Matrix]:
-        """``f(x, T)`` of (17a) and its exact Jacobian ``F`` (19)."""
+        """``f(x, T)`` of (17a) and its exact Jacobian ``F`` (19), dense (for the tests' oracle
+        and the benchmark's filterpy peer; `step` never forms ``F``)."""
         n = self.n
         q, v, f, theta = self.split(x)
         d = self.model.force_dynamics_derivatives(q, v, tau, f, theta, self.force_sign)
-        F = self._F0.copy()  # holds the constant block ∂q̇/∂v = I
-        # the acceleration rows [∂a/∂q, ∂a/∂v, ∂a/∂f, ∂a/∂θ]
+        F = np.zeros((self.nx, self.nx))
+        F[:n, n:2 * n] = np.eye(n)
         F[n:2 * n] = d.da_dx
-        fx = self._f0.copy()
+        fx = np.zeros(self.nx)
         fx[:n] = v
         fx[n:2 * n] = d.a
         return fx, F
+
+    def drift(self, x: Vector, tau: Vector) -> Vector:
+        """``f(x, T)`` of (17a)."""
+        return self.drift_and_jacobian(x, tau)[0]
 
     def init(self, q0: Vector, v0: Vector, t0: float = 0.0) -> EaobState:
         """Prior at ``t0``: ``x̂ = [q0, v0, f0, θ0]``, ``P = P0``."""
@@ -152,64 +168,19 @@ class ExtendedActiveObserver:
         return EaobState(t0, x, np.array(st.P0, dtype=float))
 
     def step(self, state: EaobState, meas: Measurement) -> tuple[EaobState, ForceEstimate]:
-        """Predict from ``state.t`` to ``meas.t`` under ``meas.tau``, then use ``meas.q``.
-
-        A missing sample (any non-finite entry) or one whose normalised innovation squared
-        exceeds ``settings.gate`` is not used: the step predicts only. The gate is tested
-        against the predicted state (``kalman-bucy``: the state at the interval's start, with
-        the sampled equivalent ``R / Ts`` of the intensity).
-        """
+        """Predict from ``state.t`` to ``meas.t`` under ``meas.tau``, then use ``meas.q``
+        (`eaob_kernels.eaob_step`). A missing sample (any non-finite entry) or one whose
+        normalised innovation squared exceeds ``settings.gate`` is not used: the step predicts
+        only."""
         st = self.settings
-        x, P = state.x, state.P
-        dt = meas.t - state.t
-        tau, y = meas.tau, meas.q
-        sample = USED if np.isfinite(y).all() else MISSING
-        if st.discretisation == "kalman-bucy":
-            if (sample == USED and dt > 0.0 and st.gate < math.inf
-                    and self._nis(x, P, y, st.R / dt) > st.gate):
-                sample = REJECTED
-            # a continuous filter absorbs a sample only over time: none at the first sample
-            if dt > 0.0:
-                if sample == USED:
-                    x, P = self._absorb(x, P, tau, y, dt)
-                else:
-                    x, P = self._predict(x, P, tau, st.Q, dt)
-        else:
-            if dt > 0.0:
-                Q = st.Q if st.discretisation == "cd-ekf" else self._zero_Q
-                x, P = self._predict(x, P, tau, Q, dt)
-                if st.discretisation == "discrete":
-                    P = P + st.Q
-            if (sample == USED and st.gate < math.inf
-                    and self._nis(x, P, y, self.R_d) > st.gate):
-                sample = REJECTED
-            if sample == USED:
-                x, P = self._correct(x, P, y)
-        return EaobState(meas.t, x, P), self.estimate(x, tau, sample)
-
-    # -- the four filter operations of `step` ------------------------------------------------
-
-    def _predict(self, x: Vector, P: Matrix, tau: Vector, Q: Matrix, dt: float
-                 ) -> tuple[Vector, Matrix]:
-        """`ekf.propagate` over ``dt`` under ``tau`` (``Q`` an intensity; zero: ``Φ P Φᵀ``)."""
-        return ekf.propagate(x, P, lambda xx: self.drift_and_jacobian(xx, tau), Q, dt,
-                             self.settings.substeps)
-
-    def _absorb(self, x: Vector, P: Matrix, tau: Vector, y: Vector, dt: float
-                ) -> tuple[Vector, Matrix]:
-        """`ekf.kalman_bucy` over ``dt`` with ``y`` held (18a)-(18b)."""
-        st = self.settings
-        return ekf.kalman_bucy(x, P, lambda xx: self.drift_and_jacobian(xx, tau), st.Q, self.H,
-                               self.R_inv, y, dt, st.substeps)
-
-    def _nis(self, x: Vector, P: Matrix, y: Vector, R: Matrix) -> float:
-        """`ekf.nis` of ``y`` against ``x`` with measurement covariance ``R``."""
-        return ekf.nis(x, P, y, self.H, R)
-
-    def _correct(self, x: Vector, P: Matrix, y: Vector) -> tuple[Vector, Matrix]:
-        """`ekf.correct` with ``y`` and ``R_d``."""
-        x, P, _ = ekf.correct(x, P, y, self.H, self.R_d)
-        return x, P
+        x = np.array(state.x, dtype=float)  # new, contiguous: the driver works in place
+        P = np.array(state.P, dtype=float)
+        tau = np.ascontiguousarray(meas.tau, dtype=float)
+        y = np.ascontiguousarray(meas.q, dtype=float)
+        sample = self._step(self.model.params, x, P, float(meas.t - state.t), tau, y,
+                            self.force_sign, self.n, self.m, self._Q, self.R_d, self.R_inv,
+                            self.code, int(st.substeps), float(st.gate), eaob_work(self.n, self.nx))
+        return EaobState(meas.t, x, P), self.estimate(x, tau, int(sample))
 
     def estimate(self, x: Vector, tau: Vector, sample: int = USED) -> ForceEstimate:
         """The named estimate of state ``x``; ``a`` is the model acceleration under ``tau``;
@@ -220,4 +191,5 @@ class ExtendedActiveObserver:
         return ForceEstimate(q=q, v=v, a=a, f=f, theta=theta, sample=sample)
 
 
-__all__ = ["DISCRETISATIONS", "EaobSettings", "EaobState", "ExtendedActiveObserver"]
+__all__ = ["DISCRETISATIONS", "EaobSettings", "EaobState", "ExtendedActiveObserver",
+           "gate_threshold"]

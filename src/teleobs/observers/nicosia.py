@@ -20,6 +20,9 @@ Kalman–Bucy form. ``g`` is added to (20b) so the observer also holds in a vert
 
 Only the estimate of the force uses ``J⁻ᵀ``; the EAOB needs ``Jᵀ`` alone.
 
+The equations are the drivers `nicosia_step`, `nicosia_estimate` and the kernel
+`damped_inverse_transpose`, which the compiled loop calls too.
+
 Bias at rest
     With the arm at rest, (20) settles where ``v̂ = −K1 e`` (a phantom velocity) and
     ``K2 e = −T + C(q̂, v̂) v̂``: the Coriolis term of the phantom velocity biases ``f̂`` by an
@@ -29,13 +32,18 @@ Bias at rest
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .._types import Matrix, Vector
-from ..model import ManipulatorModel
-from ..plant.integrators import integrate
+from .._jit import njit
+from .._linalg import all_finite, mv
+from .._types import Matrix, Vector, as_matrix
+from ..model import ManipulatorModel, driver_for
+from ..model.planar2r_kernels import forward_dynamics, jacobian
+from ..plant.integrators import NODES, rk4_combine, rk4_point
 from .base import MISSING, USED, ForceEstimate, Measurement
 
 
@@ -65,21 +73,79 @@ class NicosiaState:
     y: Vector
 
 
-def damped_inverse_transpose(jac: Matrix, b: Vector, threshold: float, damping: float) -> Vector:
-    """Solve ``Jᵀ f = b`` for ``f`` (``J`` (m, n); for m < n in the least-squares sense),
-    damped near singularities (module docstring)."""
-    sigma_min = np.linalg.svd(jac, compute_uv=False)[-1]
+@njit
+def damped_inverse_transpose(jac, b, threshold, damping, out):
+    """Solve ``Jᵀ f = b`` for ``f`` into ``out`` (``J`` (m, n); for m < n in the
+    least-squares sense), damped near singularities (module docstring); σ_min from the
+    eigenvalues of ``J Jᵀ``."""
+    m = jac.shape[0]
+    JJt = jac @ jac.T
+    sigma_min = math.sqrt(max(np.linalg.eigvalsh(JJt)[0], 0.0))
     lam2 = 0.0
     if damping > 0.0 and sigma_min < threshold:
-        lam2 = damping**2 * (1.0 - (sigma_min / threshold) ** 2)
+        lam2 = damping ** 2 * (1.0 - (sigma_min / threshold) ** 2)
     if lam2 == 0.0:
-        if sigma_min > 0.0 and jac.shape[0] == jac.shape[1]:
-            return np.linalg.solve(jac.T, b)
-        if sigma_min > 0.0:
+        if sigma_min > 0.0 and m == jac.shape[1]:
+            out[:] = np.linalg.solve(jac.T, b)
+        elif sigma_min > 0.0:
             # m < n: the least-squares f of Jᵀ f = b (the pseudo-inverse of Jᵀ)
-            return np.linalg.solve(jac @ jac.T, jac @ b)
-        return np.full(jac.shape[0], np.nan)
-    return np.linalg.solve(jac @ jac.T + lam2 * np.eye(jac.shape[0]), jac @ b)
+            out[:] = np.linalg.solve(JJt, jac @ b)
+        else:
+            out[:] = np.nan
+        return
+    # (J Jᵀ + λ² I) f = J b
+    out[:] = np.linalg.solve(JJt + lam2 * np.eye(m), jac @ b)
+
+
+def nicosia_work(n: int, m: int) -> tuple:
+    """Scratch arrays of `nicosia_step` and `nicosia_estimate`."""
+    return (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(n), np.empty(n), np.empty((m, n)))
+
+
+@njit(inline="always")
+def nicosia_step(model, x, dt, tau, y, K1, K2, theta, substeps, work):
+    """Integrate (20) over ``dt`` in place on ``x = [q̂, v̂]`` (2n,), the sample ``y`` and the
+    torque ``tau`` held (RK4, ``substeps`` steps)."""
+    K, xs, e, b, _ = work
+    n = y.size
+    if dt > 0.0:
+        h = dt / substeps
+        for _ in range(substeps):
+            for s in range(4):
+                p = x
+                if s:
+                    rk4_point(x, K[s - 1], NODES[s] * h, xs)
+                    p = xs
+                for i in range(n):
+                    e[i] = y[i] - p[i]
+                # (20a) q̂̇ = v̂ + K1 e
+                mv(K1, e, K[s, :n])
+                for i in range(n):
+                    K[s, i] = p[n + i] + K[s, i]
+                # (20b) v̂̇ = M⁻¹ (T − C v̂ − g + K2 e)
+                mv(K2, e, b)
+                for i in range(n):
+                    b[i] = tau[i] + b[i]
+                forward_dynamics(model, p[:n], p[n:], b, theta, K[s, n:])
+            rk4_combine(x, K, h)
+
+
+@njit(inline="always")
+def nicosia_estimate(model, x, tau, y, K2, theta, sign, threshold, damping, work, f, a):
+    """(21) ``f̂ = s J(q̂)⁻ᵀ K2 e`` into ``f`` and the model acceleration of (20b) into ``a``,
+    at ``x = [q̂, v̂]``, ``e = y − q̂``."""
+    _, _, e, b, J = work
+    n = y.size
+    for i in range(n):
+        e[i] = y[i] - x[i]
+    mv(K2, e, b)
+    jacobian(model, x[:n], J)
+    damped_inverse_transpose(J, b, threshold, damping, f)
+    for i in range(f.size):
+        f[i] = sign * f[i]
+    for i in range(n):
+        b[i] = tau[i] + b[i]
+    forward_dynamics(model, x[:n], x[n:], b, theta, a)
 
 
 class NicosiaObserver:
@@ -90,15 +156,29 @@ class NicosiaObserver:
         self.model = model
         self.settings = settings
         self.force_sign = float(force_sign)
+        self._step = driver_for(nicosia_step, model)
+        self._estimate = driver_for(nicosia_estimate, model)
+        self._K1 = np.ascontiguousarray(settings.K1, dtype=float)
+        self._K2 = np.ascontiguousarray(settings.K2, dtype=float)
+        self._theta = np.ascontiguousarray(settings.theta, dtype=float)
+
+    @classmethod
+    def from_scenario(cls, sc: Any, model: ManipulatorModel, side: str,
+                      force_sign: float) -> NicosiaObserver:
+        """The Nicosia observer of one side as a scenario's ``nicosia`` section says; its
+        nominal θ is ``model.theta_scale`` times the true θ."""
+        cfg = getattr(sc.nicosia, side)
+        settings = NicosiaSettings(
+            K1=as_matrix(cfg.K1), K2=as_matrix(cfg.K2),
+            theta=sc.model.theta_scale * np.array(sc.robot.theta, dtype=float), dt=sc.dt,
+            substeps=sc.nicosia.substeps, singular_threshold=sc.nicosia.singular_threshold,
+            damping=sc.nicosia.damping)
+        return cls(model, settings, force_sign)
 
     def init(self, q0: Vector, v0: Vector, t0: float = 0.0) -> NicosiaState:
         """Start at the given positions and velocities."""
         return NicosiaState(t0, np.array(q0, dtype=float), np.array(v0, dtype=float),
                             np.array(q0, dtype=float))
-
-    def _accel(self, q: Vector, v: Vector, tau: Vector, e: Vector) -> Vector:
-        # (20b): M⁻¹ (T − C v − g + K2 e)
-        return self.model.forward_dynamics(q, v, tau + self.settings.K2 @ e, self.settings.theta)
 
     def step(self, state: NicosiaState, meas: Measurement) -> tuple[NicosiaState, ForceEstimate]:
         """Integrate (20) from ``state.t`` to ``meas.t`` with ``meas.q`` held, then (21).
@@ -107,26 +187,23 @@ class NicosiaObserver:
         separate prediction, so holding the sample is its predict-only step. No gate: Nicosia
         has no innovation covariance to test against.
         """
-        st = self.settings
-        n = state.q.size
-        sample = USED if np.all(np.isfinite(meas.q)) else MISSING
-        y = meas.q if sample == USED else state.y
-        tau = meas.tau
-        q, v = state.q, state.v
-        dt = meas.t - state.t
-        if dt > 0.0:
-            def rhs(t: float, x: Vector) -> Vector:
-                e = y - x[:n]
-                return np.concatenate((x[n:] + st.K1 @ e, self._accel(x[:n], x[n:], tau, e)))
-
-            x = integrate(rhs, state.t, np.concatenate((q, v)), dt, st.substeps)
-            q, v = x[:n], x[n:]
-        e = y - q
-        f = self.force_sign * damped_inverse_transpose(
-            self.model.jacobian(q), st.K2 @ e, st.singular_threshold, st.damping)
-        est = ForceEstimate(q=q.copy(), v=v.copy(), a=self._accel(q, v, tau, e), f=f,
-                            theta=np.array(st.theta, dtype=float), sample=sample)
-        return NicosiaState(meas.t, q, v, np.array(y, dtype=float)), est
+        st, model = self.settings, self.model
+        n, m = model.nq, model.n_task
+        y = np.ascontiguousarray(meas.q, dtype=float)
+        sample = USED if all_finite(y) else MISSING
+        if sample == MISSING:
+            y = state.y
+        tau = np.ascontiguousarray(meas.tau, dtype=float)
+        x = np.concatenate((state.q, state.v)).astype(float)
+        work = nicosia_work(n, m)
+        self._step(model.params, x, float(meas.t - state.t), tau, y, self._K1, self._K2,
+                   self._theta, int(st.substeps), work)
+        f, a = np.empty(m), np.empty(n)
+        self._estimate(model.params, x, tau, y, self._K2, self._theta, self.force_sign,
+                       float(st.singular_threshold), float(st.damping), work, f, a)
+        est = ForceEstimate(q=x[:n].copy(), v=x[n:].copy(), a=a, f=f, theta=self._theta.copy(),
+                            sample=sample)
+        return NicosiaState(meas.t, x[:n].copy(), x[n:].copy(), np.array(y, dtype=float)), est
 
 
 __all__ = ["NicosiaObserver", "NicosiaSettings", "NicosiaState", "damped_inverse_transpose"]

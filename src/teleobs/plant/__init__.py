@@ -1,7 +1,7 @@
 """The true arms and their sensors: what the observers cannot see directly."""
 
-from .integrators import integrate, rk4_step
+from .integrators import integrate
 from .robot import JointState, RobotPlant
 from .sensors import PositionSensor
 
-__all__ = ["JointState", "PositionSensor", "RobotPlant", "integrate", "rk4_step"]
+__all__ = ["JointState", "PositionSensor", "RobotPlant", "integrate"]

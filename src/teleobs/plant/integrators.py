@@ -1,35 +1,58 @@
-"""Fixed-step integrators for ``ẋ = f(t, x)``.
+"""The classical Runge–Kutta scheme (RK4), written once as kernels that every integrator of
+teleobs uses: the plants, the Nicosia observer and the EAOB's mean and covariance.
 
 The plant is integrated between samples with the torque held (zero-order hold); a fixed step
 keeps every run bit-for-bit reproducible and the cost per sample constant. RK4 has a local error
 ``O(h⁵)``; `tests/plant/test_plant.py` measures the error against scipy's DOP853 at tight
-tolerance.
+tolerance. A stage ``s`` (0-3) is evaluated at ``t + NODES[s] h``, ``x + NODES[s] h K[s−1]``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
+import numpy as np
+
+from .._jit import njit
 from .._types import Vector
+
+#: the stages' nodes: c_s of the Butcher tableau
+NODES = (0.0, 0.5, 0.5, 1.0)
+
+
+@njit(inline="always")
+def rk4_point(x, k, c, out):
+    """``out = x + c k``: the point of the next stage."""
+    for i in range(x.size):
+        out[i] = x[i] + c * k[i]
+
+
+@njit(inline="always")
+def rk4_combine(x, K, h):
+    """``x ← x + (h/6) (K₀ + 2 K₁ + 2 K₂ + K₃)`` in place (``K`` (4, x.size))."""
+    w = h / 6.0
+    for i in range(x.size):
+        x[i] = x[i] + w * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+
 
 Rhs = Callable[[float, Vector], Vector]
 
 
-def rk4_step(f: Rhs, t: float, x: Vector, h: float) -> Vector:
-    """One classical Runge–Kutta step of length ``h``."""
-    k1 = f(t, x)
-    k2 = f(t + 0.5 * h, x + (0.5 * h) * k1)
-    k3 = f(t + 0.5 * h, x + (0.5 * h) * k2)
-    k4 = f(t + h, x + h * k3)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 def integrate(f: Rhs, t: float, x: Vector, dt: float, substeps: int) -> Vector:
-    """Integrate over ``[t, t + dt]`` with ``substeps`` RK4 steps."""
+    """Integrate ``ẋ = f(t, x)`` over ``[t, t + dt]`` with ``substeps`` RK4 steps (a new
+    array; ``f`` any Python function)."""
+    x = np.array(x, dtype=float)
     h = dt / substeps
+    K = np.empty((4, x.size))
+    point = np.empty(x.size)
     for i in range(substeps):
-        x = rk4_step(f, t + i * h, x, h)
+        ti = t + i * h
+        for s in range(4):
+            if s:
+                rk4_point(x, K[s - 1], NODES[s] * h, point)
+            K[s] = f(ti + NODES[s] * h, x if s == 0 else point)
+        rk4_combine(x, K, h)
     return x
 
 
-__all__ = ["integrate", "rk4_step"]
+__all__ = ["NODES", "integrate", "rk4_combine", "rk4_point"]

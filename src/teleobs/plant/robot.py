@@ -5,7 +5,7 @@ The external force comes from an interaction agent (operator or environment) eva
 the integrator's right-hand side, because a contact force depends on the state within the step.
 
 Inputs: torque ``tau`` (N·m, held over ``[t, t + dt)``). State: `JointState`. Outputs: the state
-at ``t + dt``.
+at ``t + dt``. The integration is one driver, `plant_step`, which the compiled loop calls too.
 """
 
 from __future__ import annotations
@@ -14,10 +14,61 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._jit import njit
 from .._types import Vector
 from ..interaction import Agent
-from ..model import ManipulatorModel
-from .integrators import integrate
+from ..interaction.forces import agent_force
+from ..model import ManipulatorModel, driver_for
+from ..model.planar2r_kernels import fk, forward_dynamics, jacobian
+from .integrators import NODES, rk4_combine, rk4_point
+
+
+def plant_work(n: int, m: int) -> tuple:
+    """Scratch arrays of `plant_step`."""
+    return (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(m), np.empty(m), np.empty((m, n)),
+            np.empty(m), np.empty(n))
+
+
+@njit(inline="always")
+def plant_step(model, x, tau, t, dt, sign, kind, agent, theta, substeps, work):
+    """Integrate ``x = [q, v]`` (2n,) in place over ``[t, t + dt]`` with ``tau`` held, RK4 in
+    ``substeps`` steps; the agent's force ``f`` (`interaction.forces`) acts as ``τ + s Jᵀ f``."""
+    K, xs, z, zdot, J, f, tau_f = work
+    n = tau.size
+    m = f.size
+    h = dt / substeps
+    for i in range(substeps):
+        ti = t + i * h
+        for s in range(4):
+            p = x
+            if s:
+                rk4_point(x, K[s - 1], NODES[s] * h, xs)
+                p = xs
+            q, v = p[:n], p[n:]
+            fk(model, q, z)
+            jacobian(model, q, J)
+            for c in range(m):
+                acc = 0.0
+                for j in range(n):
+                    acc += J[c, j] * v[j]
+                zdot[c] = acc
+            agent_force(kind, agent, ti + NODES[s] * h, z, zdot, f)
+            for j in range(n):
+                acc = 0.0
+                for c in range(m):
+                    acc += J[c, j] * f[c]
+                tau_f[j] = tau[j] + sign * acc
+            for j in range(n):
+                K[s, j] = v[j]
+            forward_dynamics(model, q, v, tau_f, theta, K[s, n:])
+        rk4_combine(x, K, h)
+
+
+def python_agent_force(kind: int, agent: Agent, t: float, z: Vector, zdot: Vector,
+                       out: Vector) -> None:
+    """`interaction.forces.agent_force` for an agent of the caller's own, which has a Python
+    ``force`` and no kernel (``kind``): bound in `plant_step`'s Python twin."""
+    out[:] = agent.force(t, z.copy(), zdot.copy())
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,7 +84,8 @@ class RobotPlant:
     """One true arm: a model, its true ``theta``, the agent pushing on it and the force sign.
 
     ``force_sign`` is +1 on the master (the operator's force drives it) and −1 on the slave (the
-    environment's reaction opposes it), as in (15).
+    environment's reaction opposes it), as in (15). An agent without a kernel (any object with
+    ``force(t, z, zdot)``) is evaluated in Python.
     """
 
     model: ManipulatorModel
@@ -48,21 +100,20 @@ class RobotPlant:
         zdot = self.model.jacobian(state.q) @ state.v
         return self.agent.force(t, z, zdot)
 
-    def acceleration(self, t: float, q: Vector, v: Vector, tau: Vector) -> Vector:
-        """True joint acceleration with the interaction force included."""
-        jac = self.model.jacobian(q)
-        f = self.agent.force(t, self.model.forward_kinematics(q), jac @ v)
-        return self.model.forward_dynamics(q, v, tau + self.force_sign * (jac.T @ f), self.theta)
-
     def step(self, state: JointState, tau: Vector, t: float, dt: float) -> JointState:
-        """Integrate over ``[t, t + dt]`` with ``tau`` held."""
-        n = state.q.size
-
-        def rhs(tt: float, x: Vector) -> Vector:
-            return np.concatenate((x[n:], self.acceleration(tt, x[:n], x[n:], tau)))
-
-        x = integrate(rhs, t, np.concatenate((state.q, state.v)), dt, self.substeps)
+        """Integrate over ``[t, t + dt]`` with ``tau`` held (`plant_step`)."""
+        n, m = self.model.nq, self.model.n_task
+        x = np.concatenate((state.q, state.v)).astype(float)
+        kind = getattr(self.agent, "kind", None)
+        if kind is None:  # an agent of the caller's own: Python only
+            step = driver_for(plant_step, self.model, agent_force=python_agent_force)
+            kind, params = -1, self.agent
+        else:
+            step, params = driver_for(plant_step, self.model), self.agent.params
+        step(self.model.params, x, np.ascontiguousarray(tau, dtype=float), float(t), float(dt),
+             float(self.force_sign), kind, params, np.ascontiguousarray(self.theta, dtype=float),
+             int(self.substeps), plant_work(n, m))
         return JointState(x[:n], x[n:])
 
 
-__all__ = ["JointState", "RobotPlant"]
+__all__ = ["JointState", "RobotPlant", "plant_step", "plant_work"]

@@ -1,12 +1,13 @@
 """Joint position sensor ``y = q + η``, ``η ~ N(0, σ² I)`` (17b), with encoder faults.
 
 Inputs: true ``q`` (rad), a seeded ``numpy.random.Generator`` for the noise and another for the
-faults. Outputs: ``y`` (rad), (n,); a missing sample is all NaN. One sample, in order:
+faults. Outputs: ``y`` (rad), (n,); a missing sample is all NaN. One sample, in order
+(`sense`, the kernel both engines call):
 
 1. noise ``y = q + σ n`` (``n`` standard normal; a zero variance draws nothing);
 2. outliers: joint ``j`` is replaced by ``q_j + outlier_scale·σ`` or ``q_j − outlier_scale·σ``
    with probability ``outlier_probability`` (half each);
-3. quantisation: ``y`` rounded to the nearest multiple of ``resolution``;
+3. quantisation: ``y`` rounded to the nearest multiple of ``resolution`` (half up);
 4. dropout: with probability ``dropout`` the whole sample is missing and arrives as NaN, as
    many robot drivers deliver it; observers treat any non-finite sample as missing.
 
@@ -22,7 +23,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._jit import njit
 from .._types import Vector
+
+
+@njit(inline="always")
+def sense(q, normals, uniforms, sigma, dropout, p_out, out_scale, resolution, faulty, out):
+    """One sample of ``q`` into ``out`` (module docstring); ``normals`` (n,) standard normals
+    (read only if ``σ > 0``), ``uniforms`` (n + 1,) (read only if ``faulty``)."""
+    n = q.size
+    for i in range(n):
+        yi = q[i] + sigma * normals[i] if sigma > 0.0 else q[i]
+        if faulty and uniforms[1 + i] < p_out:
+            off = out_scale * sigma
+            yi = q[i] + (off if uniforms[1 + i] < 0.5 * p_out else -off)
+        if resolution > 0.0:
+            # np.floor stays a float (math.floor is an int64 in numba and overflows); half up
+            # where np.round would round half to even
+            yi = resolution * np.floor(yi / resolution + 0.5)
+        out[i] = yi
+    if faulty and uniforms[0] < dropout:
+        for i in range(n):
+            out[i] = np.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,27 +64,30 @@ class PositionSensor:
         """Whether samples draw fault uniforms."""
         return self.dropout > 0.0 or self.outlier_probability > 0.0
 
+    @property
+    def sigma(self) -> float:
+        """The noise's standard deviation (rad)."""
+        return math.sqrt(self.noise_variance)
+
+    def draws(self, n: int, rng: np.random.Generator,
+              fault_rng: np.random.Generator | None) -> tuple[Vector, Vector]:
+        """The random numbers of one sample of ``n`` joints: ``(normals, uniforms)``, each
+        empty when not needed."""
+        normals = rng.standard_normal(n) if self.sigma > 0.0 else np.zeros(n)
+        if not self.faulty:
+            return normals, np.zeros(n + 1)
+        if fault_rng is None:
+            raise ValueError("a sensor with faults needs a fault generator")
+        return normals, fault_rng.random(n + 1)
+
     def measure(self, q: Vector, rng: np.random.Generator,
                 fault_rng: np.random.Generator | None = None) -> Vector:
         """One sample of ``y`` (module docstring)."""
-        sigma = math.sqrt(self.noise_variance)
-        y = q + sigma * rng.standard_normal(q.size) if sigma > 0.0 else q.copy()
-        u = None
-        if self.faulty:
-            if fault_rng is None:
-                raise ValueError("a sensor with faults needs a fault generator")
-            u = fault_rng.random(q.size + 1)
-            p = self.outlier_probability
-            for j in range(q.size):
-                if u[1 + j] < p:
-                    offset = self.outlier_scale * sigma
-                    y[j] = q[j] + (offset if u[1 + j] < 0.5 * p else -offset)
-        if self.resolution > 0.0:
-            # round half up, the same in both engines (np.round rounds half to even)
-            y = self.resolution * np.floor(y / self.resolution + 0.5)
-        if u is not None and u[0] < self.dropout:
-            y[:] = np.nan
-        return y
+        normals, uniforms = self.draws(q.size, rng, fault_rng)
+        out = np.empty(q.size)
+        sense(np.ascontiguousarray(q, dtype=float), normals, uniforms, self.sigma, self.dropout,
+              self.outlier_probability, self.outlier_scale, self.resolution, self.faulty, out)
+        return out
 
 
-__all__ = ["PositionSensor"]
+__all__ = ["PositionSensor", "sense"]

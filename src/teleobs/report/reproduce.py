@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
 from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
 from ..scenarios import load_scenario
+from ..simulation.engines import choose
 from . import figures
 from .claims import claims_markdown, evaluate
 from .html import markdown_table, page
@@ -42,9 +44,13 @@ def _disc_changes(base: tuple, disc: str, default: str) -> tuple:
     return base if disc == default else base + (("eaob.discretisation", disc),)
 
 
-def plan(seeds: int, duration: float, engine: str = "fast") -> list[RunSpec]:
+def plan(seeds: int, duration: float, engine: str = "auto") -> list[RunSpec]:
     """Every run of the study."""
     specs = [dataclasses.replace(s, engine=engine) for s in _plan(seeds, duration)]
+    if engine != "auto":
+        # refuse before anything runs (e.g. --engine fast and the URDF robots)
+        for pid in sorted({s.preset for s in specs}):
+            choose(load_scenario(pid), engine)
     return specs
 
 
@@ -73,7 +79,7 @@ def _plan(seeds: int, duration: float) -> list[RunSpec]:
 
 def reproduce(out: str | Path, seeds: int = 10, jobs: int | None = None,
               duration: float = 10.0, force: bool = False, quiet: bool = False,
-              engine: str = "fast", command: str = "") -> dict[str, Any]:
+              engine: str = "auto", command: str = "") -> dict[str, Any]:
     """Run the study and write ``out`` in one move; returns the claims as dicts.
 
     The output location is checked, and its temporary directory made, before any run."""
@@ -92,8 +98,10 @@ def _render(task: tuple[Path, str, tuple]) -> str:
     """Draw and save one figure (runs in a worker process); returns its name."""
     stem, _, args = task
     kind, args = args[0], args[1:]
-    fig = {"paper": figures.paper_figure, "compare": figures.comparison_figure,
-           "robot": figures.robot_figure}[kind](*args)
+    draw: dict[str, Callable[..., Any]] = {
+        "paper": figures.paper_figure, "compare": figures.comparison_figure,
+        "robot": figures.robot_figure}
+    fig = draw[kind](*args)
     figures.save(fig, stem)
     return stem.name
 
@@ -138,7 +146,7 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
     study_md = study_markdown(study)
     (d / "discretisation.md").write_text(study_md)
 
-    tasks = []
+    tasks: list[tuple[Path, str, tuple[Any, ...]]] = []
     for pid in figures.PRESETS:
         trajs = {obs: main_runs(pid, obs)[0].trajectory for obs in OBSERVERS}
         for obs in OBSERVERS:

@@ -16,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..interaction import ENVIRONMENTS
+from ..model.registry import BACKENDS, ROBOTS, SHIPPED
 from ..observers import DISCRETISATIONS, OBSERVERS
 
 
@@ -41,8 +43,8 @@ Vec = tuple[float, ...]
 Cov = tuple[float, ...] | tuple[tuple[float, ...], ...]
 
 
-ROBOT_KINDS = ("planar2r", "urdf")
-ROBOT_NAMES = ("", "panda", "ur5")
+ROBOT_KINDS = tuple(ROBOTS)
+ROBOT_NAMES = ("", *SHIPPED)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -96,7 +98,7 @@ class EnvironmentConfig:
 
     kind: str = param("spring", "-", "spring: f_e = k (Z_s − rest) on every axis; wall: "
                       "f_e = k max(0, (Z_s − rest)·normal) normal, a surface through rest",
-                      "choice", choices=("spring", "wall"))
+                      "choice", choices=tuple(ENVIRONMENTS))
     stiffness: float = param(5.0, "N/m", "spring stiffness k", "nonneg")
     rest: Vec = param((1.0, 1.0), "m", "spring anchor (zero-force position), or a point of the "
                       "wall", "any", "m")
@@ -129,7 +131,7 @@ class ModelConfig:
                                "not know)", "nonneg")
     backend: str = param("closed-form", "-", "planar2r dynamics: closed-form, or pinocchio (on "
                          "a URDF of the paper's arm built by teleobs)", "choice",
-                         choices=("closed-form", "pinocchio"))
+                         choices=BACKENDS)
 
 
 @dataclass(frozen=True, kw_only=True)

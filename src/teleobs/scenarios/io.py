@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..record import Layout
 from .config import LimitsConfig, RobotConfig, Scenario, dimensions
 
 #: a scenario file is read up to this size (the presets are about 4 KiB)
@@ -304,15 +305,6 @@ def _environment_cross_check(sc: Scenario) -> None:
 
 # -- resources -----------------------------------------------------------------------------
 
-#: floats a sample in the record, per signal of `teleobs.simulation.trajectory.SIGNALS` and
-#: in its order: "1" one, "n" joints, "m" task axes, "p" inertial parameters, "2" the
-#: [master, slave] pair (tests hold this against a real run's arrays)
-RECORD_WIDTHS = {
-    "t": "1", "q_m": "n", "v_m": "n", "q_s": "n", "v_s": "n", "y_m": "n", "y_s": "n",
-    "q_m_hat": "n", "v_m_hat": "n", "q_s_hat": "n", "v_s_hat": "n", "z_m": "m", "z_s": "m",
-    "f_h": "m", "f_e": "m", "f_h_hat": "m", "f_e_hat": "m", "theta_m_hat": "p",
-    "theta_s_hat": "p", "tau_m": "n", "tau_s": "n", "sample_status": "2",
-}
 #: a teleobs process before its first sample (measured: 172 MiB for `teleobs run`)
 BASE_BYTES = 200e6
 FLOAT_BYTES = 8
@@ -333,40 +325,36 @@ class RunEstimate:
 
 def record_width(n: int, m: int, p: int) -> int:
     """Floats a sample in the record of a run with ``n`` joints, ``m`` task axes and ``p``
-    inertial parameters (`RECORD_WIDTHS`)."""
-    sizes = {"1": 1, "2": 2, "n": n, "m": m, "p": p}
-    return sum(sizes[w] for w in RECORD_WIDTHS.values())
+    inertial parameters (`teleobs.record.Layout`)."""
+    return Layout(n, m, p).width
 
 
 def estimate_run(sc: Scenario, samples: float | None = None) -> RunEstimate:
     """The memory and output size of a run of ``sc`` (of ``samples`` samples if given).
 
-    The readable loop holds the record (`record_width` floats a sample). The compiled loop
-    (the paper's arm with a spring) holds it twice at its peak: its own record (no ``t``) and
-    the trajectory's copy, plus its noise draws (2n a sample, with sensor noise) and fault
-    draws (6, with dropout or outliers). Measured: 678 bytes a sample for `paper/nominal`
-    (85 floats predicted) and 759 for `paper/both` with dropout (95), `teleobs run` with
-    duration = 1000 and 2000 under ``/usr/bin/time -v``.
+    Both engines hold the record (`record_width` floats a sample) and, at the end, the
+    trajectory's copy of it; the compiled loop also holds its noise draws (2n a sample, with
+    sensor noise) and fault draws (2n + 2, with dropout or outliers).
     """
     n, m, p = len(sc.robot.q0), len(sc.operator.amplitude), len(sc.robot.theta)
     if samples is None:
         ratio = sc.duration / sc.dt
         samples = float(math.floor(ratio + 1e-9) + 1) if math.isfinite(ratio) else math.inf
     width = record_width(n, m, p)
-    floats = width
+    floats = 2 * width
     if _compiled(sc):
         se = sc.sensor
-        floats = (width - 1) + width + (2 * n if se.noise_variance > 0 else 0) + (
-            6 if se.dropout > 0 or se.outlier_probability > 0 else 0)
+        floats += (2 * n if se.noise_variance > 0 else 0) + (
+            2 * n + 2 if se.dropout > 0 or se.outlier_probability > 0 else 0)
     return RunEstimate(samples, width, floats, BASE_BYTES + samples * floats * FLOAT_BYTES,
                        samples * width * FLOAT_BYTES)
 
 
 def _compiled(sc: Scenario) -> bool:
-    """Whether the compiled loop can run ``sc`` (as `teleobs.simulation.runner.compiled`)."""
-    from ..simulation.runner import compiled  # at call time: simulation imports scenarios
+    """Whether the compiled engine supports ``sc`` (`teleobs.simulation.engines`)."""
+    from ..simulation.engines import ENGINES  # at call time: simulation imports scenarios
 
-    return compiled(sc)
+    return ENGINES["fast"].refuses(sc) is None
 
 
 def check_resources(sc: Scenario) -> None:
@@ -780,7 +768,7 @@ def _show_path(path: Path) -> str:
     return text if text.isprintable() else repr(text)
 
 
-__all__ = ["MAX_NESTING", "MAX_SCENARIO_BYTES", "RECORD_WIDTHS", "RunEstimate", "ScenarioError",
+__all__ = ["MAX_NESTING", "MAX_SCENARIO_BYTES", "RunEstimate", "ScenarioError",
            "bad_character", "check_resources", "check_value", "dump_scenario", "estimate_run",
            "load_scenario", "override", "parse_override", "preset_ids", "preset_path",
            "read_bounded", "record_width", "scenario_from_dict", "scenario_keys",

@@ -1,0 +1,196 @@
+r"""The extended Kalman filter's operations as compiled kernels, for any state size, written for
+the structure every observer here has: the first ``n`` states are positions, measured directly
+(``H = [I 0]``), the next ``n`` velocities, the rest constant in the drift (force, parameters)::
+
+    F = [[0, I, 0], [A], [0]]        A = ∂a/∂x (n, nx): the acceleration rows
+
+so that ``F P`` needs only ``A P`` and ``F`` is never stored. Used by the EAOB's driver
+(`eaob_kernels.eaob_step`) in both engines; `observers.ekf` is the dense numpy oracle the tests
+hold these against.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import njit
+from .._linalg import cholesky, cholesky_solve, forward_solve, symmetrise
+
+
+@njit(inline="always")
+def cov_derivative(x, P, a, A, Q, kb, y, Rinv, n, out_x, out_P, AP):
+    """``(ẋ, Ṗ)`` of the mean and covariance ODEs at ``(x, P)`` into ``out_x``, ``out_P``::
+
+        ẋ = [v; a; 0],   Ṗ = F P + (F P)ᵀ + Q                        (CD-EKF prediction)
+        Kalman–Bucy (``kb``), (8)/(18):  ẋ += K (y − H x),  Ṗ −= K H P,  K = P Hᵀ R⁻¹
+
+    ``a`` (n,) and ``A`` (n, nx) the model's acceleration and its rows (19); ``AP`` (n, nx)
+    work.
+    """
+    nx = x.size
+    for i in range(n):
+        out_x[i] = x[n + i]
+        out_x[n + i] = a[i]
+    for i in range(2 * n, nx):
+        out_x[i] = 0.0
+    for i in range(n):
+        for k in range(nx):
+            acc = 0.0
+            for j in range(nx):
+                acc += A[i, j] * P[j, k]
+            AP[i, k] = acc
+    # F P has rows 0..n−1 = P's velocity rows, rows n..2n−1 = A P, the rest 0; Ṗ is symmetric
+    for i in range(nx):
+        for k in range(i, nx):
+            u = 0.0
+            if i < 2 * n:
+                u = P[i + n, k] if i < n else AP[i - n, k]
+            w = 0.0
+            if k < 2 * n:
+                w = P[k + n, i] if k < n else AP[k - n, i]
+            val = (u + w) + Q[i, k]
+            out_P[i, k] = val
+            out_P[k, i] = val
+    if kb:
+        for i in range(nx):
+            # row i of K = P Hᵀ R⁻¹, kept in AP's first row (free now)
+            for d in range(n):
+                acc = 0.0
+                for c in range(n):
+                    acc += P[i, c] * Rinv[c, d]
+                AP[0, d] = acc
+            acc = 0.0
+            for d in range(n):
+                acc += AP[0, d] * (y[d] - x[d])
+            out_x[i] += acc
+            for k in range(nx):
+                acc = 0.0
+                for d in range(n):
+                    acc += AP[0, d] * P[d, k]
+                out_P[i, k] -= acc
+
+
+@njit(inline="always")
+def nis(x, P, y, R, L, r):
+    """Normalised innovation squared ``rᵀ S⁻¹ r = |L⁻¹ r|²``, ``r = y − H x``,
+    ``S = H P Hᵀ + R = L Lᵀ`` (``L`` (n, n), ``r`` (n,) work). For a consistent filter it is
+    chi-square with n degrees of freedom: the standard outlier gate (Bar-Shalom, Li &
+    Kirubarajan 2001, §5.4)."""
+    n = y.size
+    for i in range(n):
+        for j in range(n):
+            L[i, j] = P[i, j] + R[i, j]
+    if not cholesky(L):
+        raise ValueError("innovation covariance S = H P Hᵀ + R is not positive definite")
+    for i in range(n):
+        r[i] = y[i] - x[i]
+    forward_solve(L, r)
+    acc = 0.0
+    for i in range(n):
+        acc += r[i] * r[i]
+    return acc
+
+
+@njit(inline="always")
+def joseph_correct(x, P, y, R, K, L, AP, r):
+    """Measurement update in Joseph form, in place; ``K`` (nx, n), ``L`` (n, n), ``AP``
+    (nx, nx), ``r`` (n,) work::
+
+        S = H P Hᵀ + R,  K = P Hᵀ S⁻¹,  x += K (y − H x),
+        P = (I − K H) P (I − K H)ᵀ + K R Kᵀ
+
+    Joseph form keeps ``P`` symmetric positive semi-definite under round-off, where
+    ``(I − K H) P`` does not."""
+    n = y.size
+    nx = x.size
+    for i in range(n):
+        for j in range(n):
+            L[i, j] = P[i, j] + R[i, j]
+    if not cholesky(L):
+        raise ValueError("innovation covariance S = H P Hᵀ + R is not positive definite")
+    # K = P Hᵀ S⁻¹: row i solves S kᵢ = P[:n, i] (S symmetric)
+    for i in range(nx):
+        for c in range(n):
+            r[c] = P[c, i]
+        cholesky_solve(L, r)
+        for c in range(n):
+            K[i, c] = r[c]
+    for c in range(n):
+        r[c] = y[c] - x[c]
+    for i in range(nx):
+        acc = 0.0
+        for c in range(n):
+            acc += K[i, c] * r[c]
+        x[i] = x[i] + acc
+    # A P with A = I − K H: only columns 0..n−1 of A differ from I
+    for i in range(nx):
+        for k in range(nx):
+            acc = P[i, k]
+            for c in range(n):
+                acc -= K[i, c] * P[c, k]
+            AP[i, k] = acc
+    # P = (A P) Aᵀ + K R Kᵀ
+    for i in range(nx):
+        for k in range(nx):
+            acc = AP[i, k]
+            for c in range(n):
+                acc -= AP[i, c] * K[k, c]
+            kr = 0.0
+            for c in range(n):
+                rk = 0.0
+                for d in range(n):
+                    rk += R[c, d] * K[k, d]
+                kr += K[i, c] * rk
+            P[i, k] = acc + kr
+    symmetrise(P)
+
+
+@njit(inline="always")
+def covariance_ok(P, L):
+    """Whether ``P`` is a healthy covariance: a Cholesky factorisation (into ``L``) exists in
+    which a zero pivot is allowed only for a state decoupled from the others (a frozen state,
+    zero in ``Q`` and ``P0``); tolerance 1e-14 of the largest variance."""
+    n = P.shape[0]
+    eps = 0.0
+    for j in range(n):
+        if not math.isfinite(P[j, j]):
+            return False
+        eps = max(eps, abs(P[j, j]))
+    eps *= 1e-14
+    for j in range(n):
+        d = P[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if d > eps:
+            L[j, j] = math.sqrt(d)
+            for i in range(j + 1, n):
+                a = P[i, j]
+                for k in range(j):
+                    a -= L[i, k] * L[j, k]
+                L[i, j] = a / L[j, j]
+        else:
+            if not d >= -eps:
+                return False
+            L[j, j] = 0.0
+            for i in range(j + 1, n):
+                a = P[i, j]
+                for k in range(j):
+                    a -= L[i, k] * L[j, k]
+                if not abs(a) <= eps:
+                    return False
+                L[i, j] = 0.0
+    return True
+
+
+@njit
+def track_eigenvalues(P, stats):
+    """``stats = [smallest eigenvalue, largest condition number]`` of the ``P`` seen so far,
+    updated with this ``P``."""
+    eig = np.linalg.eigvalsh(P)
+    stats[0] = min(stats[0], eig[0])
+    stats[1] = max(stats[1], eig[-1] / eig[0] if eig[0] > 0.0 else np.inf)
+
+
+__all__ = ["cov_derivative", "covariance_ok", "joseph_correct", "nis", "track_eigenvalues"]

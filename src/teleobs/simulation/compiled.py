@@ -1,0 +1,223 @@
+"""The compiled engine: the loop of `system.step`, assembled from the components' own drivers
+and compiled whole (numba), for the closed-form arm.
+
+Nothing here is an equation: each phase calls the driver its component's readable class calls
+(`plant.sensors.sense`, `observers.eaob_kernels.eaob_step`, `observers.nicosia`'s,
+`controllers`' `master_torque` and `slave_torque`, `plant.robot.plant_step`,
+`interaction.forces.agent_force`, `health`), with the closed-form kernels of
+`model.planar2r_kernels` as the model. The record's layout is `record.Layout`'s. `engines`
+decides which scenarios it runs.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from .._jit import njit
+from .._linalg import all_finite
+from ..controllers.master_force import master_torque
+from ..controllers.slave_position import slave_torque
+from ..interaction.forces import agent_force
+from ..model.planar2r_kernels import fk, force_accel, jacobian
+from ..observers.eaob_kernels import eaob_step
+from ..observers.ekf_kernels import covariance_ok, track_eigenvalues
+from ..observers.nicosia import nicosia_estimate, nicosia_step
+from ..plant.robot import plant_step
+from ..plant.sensors import sense
+from ..record import INDEX
+from .health import (
+    DIV_COVARIANCE,
+    DIV_INNOVATION,
+    EIG_EVERY,
+    OK,
+    STOPPED,
+    innovation_health,
+    row_health,
+)
+
+#: observer codes of the compiled loop (`engines` maps the registry's names onto them)
+EAOB, NICOSIA = 0, 1
+#: samples between two looks at the stop request (a sample is a few µs: ~5 ms)
+STOP_EVERY = 1024
+
+#: everything constant in a run, per side ``[master, slave]`` where it differs
+Params = namedtuple("Params", [
+    "dt", "geo", "n", "m", "off", "theta", "q0", "v0", "agent_kind", "agent",
+    "plant_substeps", "sensor", "faulty", "observer", "disc", "obs_substeps", "theta0",
+    "Q", "R_d", "R_inv", "P0", "f0", "gate", "K1", "K2", "sing_threshold", "damping",
+    "K_mc", "K_mic", "K_md", "K_mp", "K_sd", "K_sp", "q_ref", "limits", "positive_theta",
+])
+#: the random numbers of a run: ``noise`` (steps, 2, n) standard normals, ``faults``
+#: (steps, 2, n + 1) uniforms, drawn in the reference engine's order
+Draws = namedtuple("Draws", ["noise", "faults"])
+
+_T, _QM, _VM, _QS, _VS = INDEX["t"], INDEX["q_m"], INDEX["v_m"], INDEX["q_s"], INDEX["v_s"]
+_YM, _YS, _QMH, _VMH = INDEX["y_m"], INDEX["y_s"], INDEX["q_m_hat"], INDEX["v_m_hat"]
+_QSH, _VSH, _ZM, _ZS = INDEX["q_s_hat"], INDEX["v_s_hat"], INDEX["z_m"], INDEX["z_s"]
+_FH, _FE, _FHH, _FEH = INDEX["f_h"], INDEX["f_e"], INDEX["f_h_hat"], INDEX["f_e_hat"]
+_THM, _THS, _TAUM, _TAUS = (INDEX["theta_m_hat"], INDEX["theta_s_hat"], INDEX["tau_m"],
+                            INDEX["tau_s"])
+_STATUS = INDEX["sample_status"]
+
+
+@njit(inline="always")
+def _put(row, off, i, value):
+    """Signal ``i`` of the row ← ``value`` (a vector)."""
+    for c in range(value.size):
+        row[off[i] + c] = value[c]
+
+
+@njit(inline="always")
+def _true_force(geo, kind, agent, t, q, v, z, J, zdot, f):
+    """An agent's force on the arm at ``(q, v)`` (as `RobotPlant.external_force`)."""
+    fk(geo, q, z)
+    jacobian(geo, q, J)
+    for c in range(z.size):
+        acc = 0.0
+        for j in range(q.size):
+            acc += J[c, j] * v[j]
+        zdot[c] = acc
+    agent_force(kind, agent, t, z, zdot, f)
+
+
+@njit(nogil=True)
+def run(rec, ctrl, n_steps, pr, draws, cov):
+    """The loop of `system.step`, ``n_steps`` times, into ``rec`` (n_steps, layout width);
+    returns ``(k, code, side, value)``.
+
+    ``ctrl`` (2,) int64 is shared with the caller while the loop runs (without the GIL, in a
+    thread): the loop stops with code `STOPPED` once ``ctrl[0]`` is non-zero (looked at every
+    `STOP_EVERY` samples), and keeps the sample it is at in ``ctrl[1]``. ``k`` is the number of
+    good rows; ``code`` `OK` (completed) or a code of `health` for ``side`` (0 master, 1 slave)
+    with ``value`` the offending value. ``cov`` (2, 2) receives, per side, the smallest
+    eigenvalue of the EAOB's ``P`` and the largest condition number seen (every `EIG_EVERY`
+    samples). ``pr``: `Params`; ``draws``: `Draws`.
+    """
+    geo, n, m, off, dt = pr.geo, pr.n, pr.m, pr.off, pr.dt
+    nx = 2 * n + m + pr.theta0.size
+    lim = pr.limits
+    sigma, dropout, p_out, out_scale, resolution = (pr.sensor[0], pr.sensor[1], pr.sensor[2],
+                                                    pr.sensor[3], pr.sensor[4])
+    signs = np.array([1.0, -1.0])
+    # states: true arms [q, v], EAOB means and covariances, Nicosia [q̂, v̂], master integral
+    xa = np.empty((2, 2 * n))
+    X = np.empty((2, nx))
+    P = np.empty((2, nx, nx))
+    NX = np.empty((2, 2 * n))
+    for s in range(2):
+        xa[s, :n], xa[s, n:] = pr.q0, pr.v0
+        NX[s, :n], NX[s, n:] = pr.q0, pr.v0
+        X[s, :n], X[s, n:2 * n] = pr.q0, pr.v0
+        X[s, 2 * n:2 * n + m], X[s, 2 * n + m:] = pr.f0[s], pr.theta0
+        P[s] = pr.P0[s]
+    integral = np.zeros(n)
+    tau = np.zeros((2, n))
+    y = np.empty((2, n))
+    y_held = np.empty((2, n))
+    y_held[0], y_held[1] = pr.q0, pr.q0
+    used = np.zeros(2)
+    failed = np.zeros(2)
+    # the estimates: q̂, v̂, â, f̂, θ̂ per side
+    eq = np.empty((2, n))
+    ev = np.empty((2, n))
+    ea = np.empty((2, n))
+    ef = np.empty((2, m))
+    eth = np.empty((2, pr.theta0.size))
+    # the drivers' scratch (as `eaob_work`, `nicosia_work`, `master_work`, `slave_work`,
+    # `plant_work`)
+    ework = (np.empty((4, nx)), np.empty((4, nx, nx)), np.empty(nx), np.empty((nx, nx)),
+             np.empty(n), np.empty((n, nx)), np.empty((nx, nx)), np.empty((nx, n)),
+             np.empty((n, n)), np.empty(n), np.zeros((nx, nx)))
+    nwork = (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(n), np.empty(n), np.empty((m, n)))
+    mwork = (np.empty((m, n)), np.empty(m), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+    swork = (np.empty((m, n)), np.empty(n), np.empty(n), np.empty(n))
+    pwork = (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(m), np.empty(m), np.empty((m, n)),
+             np.empty(m), np.empty(n))
+    z, zdot, J, f = np.empty(m), np.empty(m), np.empty((m, n)), np.empty(m)
+    L = np.zeros((nx, nx))
+    t_obs = 0.0
+    for k in range(n_steps):
+        ctrl[1] = k
+        if k % STOP_EVERY == 0 and ctrl[0] != 0:
+            return k, STOPPED, 0, 0.0
+        t = k * dt
+        # 1 sense
+        for s in range(2):
+            sense(xa[s, :n], draws.noise[min(k, draws.noise.shape[0] - 1), s],
+                  draws.faults[min(k, draws.faults.shape[0] - 1), s], sigma, dropout, p_out,
+                  out_scale, resolution, pr.faulty, y[s])
+            if all_finite(y[s]):
+                y_held[s] = y[s]
+        # 2 estimate
+        h_obs = t - t_obs
+        for s in range(2):
+            if pr.observer == EAOB:
+                used[s] = eaob_step(geo, X[s], P[s], h_obs, tau[s], y[s], signs[s], n, m,
+                                    pr.Q[s], pr.R_d[s], pr.R_inv[s], pr.disc, pr.obs_substeps,
+                                    pr.gate, ework)
+                eq[s], ev[s] = X[s, :n], X[s, n:2 * n]
+                ef[s], eth[s] = X[s, 2 * n:2 * n + m], X[s, 2 * n + m:]
+                force_accel(geo, eq[s], ev[s], tau[s], ef[s], eth[s], signs[s], ea[s])
+            else:
+                # a missing sample: the last one that arrived, held
+                used[s] = 0.0 if all_finite(y[s]) else 1.0
+                nicosia_step(geo, NX[s], h_obs, tau[s], y_held[s], pr.K1[s], pr.K2[s],
+                             pr.theta0, pr.obs_substeps, nwork)
+                nicosia_estimate(geo, NX[s], tau[s], y_held[s], pr.K2[s], pr.theta0, signs[s],
+                                 pr.sing_threshold, pr.damping, nwork, ef[s], ea[s])
+                eq[s], ev[s], eth[s] = NX[s, :n], NX[s, n:], pr.theta0
+        t_obs = t
+        # 3 communicate: the ideal channel delivers the estimates as they are
+        # 4 control
+        master_torque(geo, eq[0], ev[0], ef[0], ef[1], eth[0], integral, pr.K_mc, pr.K_mic,
+                      pr.K_md, pr.K_mp, dt, pr.q_ref, mwork, tau[0])
+        slave_torque(geo, eq[1], ev[1], ef[1], eth[1], eq[0], ev[0], ea[0], pr.K_sd, pr.K_sp,
+                     swork, tau[1])
+        # 6 record (before 5 moves the arms on)
+        row = rec[k]
+        row[off[_T]] = t
+        _put(row, off, _QM, xa[0, :n])
+        _put(row, off, _VM, xa[0, n:])
+        _put(row, off, _QS, xa[1, :n])
+        _put(row, off, _VS, xa[1, n:])
+        _put(row, off, _YM, y_held[0])
+        _put(row, off, _YS, y_held[1])
+        _put(row, off, _QMH, eq[0])
+        _put(row, off, _VMH, ev[0])
+        _put(row, off, _QSH, eq[1])
+        _put(row, off, _VSH, ev[1])
+        for s in range(2):
+            _true_force(geo, pr.agent_kind[s], pr.agent[s], t, xa[s, :n], xa[s, n:], z, J, zdot,
+                        f)
+            _put(row, off, _ZM if s == 0 else _ZS, z)
+            _put(row, off, _FH if s == 0 else _FE, f)
+        _put(row, off, _FHH, ef[0])
+        _put(row, off, _FEH, ef[1])
+        _put(row, off, _THM, eth[0])
+        _put(row, off, _THS, eth[1])
+        _put(row, off, _TAUM, tau[0])
+        _put(row, off, _TAUS, tau[1])
+        _put(row, off, _STATUS, used)
+        # health (`health`)
+        code, side, value = row_health(row, off, lim[0], lim[1], pr.positive_theta)
+        if code != OK:
+            return k, code, side, value
+        side = innovation_health(row, off, failed, lim[2], lim[3])
+        if side >= 0:
+            return k, DIV_INNOVATION, side, failed[side]
+        if pr.observer == EAOB:
+            for s in range(2):
+                if not covariance_ok(P[s], L):
+                    return k, DIV_COVARIANCE, s, 0.0
+                if k % EIG_EVERY == 0:
+                    track_eigenvalues(P[s], cov[s])
+        # 5 actuate: torques held over [t, t + dt)
+        for s in range(2):
+            plant_step(geo, xa[s], tau[s], t, dt, signs[s], pr.agent_kind[s], pr.agent[s],
+                       pr.theta[s], pr.plant_substeps, pwork)
+    return n_steps, OK, 0, 0.0
+
+
+__all__ = ["EAOB", "NICOSIA", "STOP_EVERY", "Draws", "Params", "run"]

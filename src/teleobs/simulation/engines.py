@@ -1,0 +1,316 @@
+"""The engines that run a scenario, and the registry that chooses one.
+
+Each engine says whether it supports a scenario (`Engine.refuses`: None, or the reason it does
+not) and runs it into a record (`record.Layout` rows) with the run's outcome. Nothing falls
+back: ``engine="fast"`` on a scenario it does not support, or without numba, is an error naming
+why (`EngineError`); ``"auto"`` takes the first engine of `ENGINES` that supports the scenario
+(the fastest first), and every trajectory records which engine ran.
+
+- ``fast``: `compiled.run`, the whole loop compiled, for the closed-form arm with a registered
+  compiled observer (`COMPILED_OBSERVERS`) and the ideal channel;
+- ``reference``: the readable loop of `system.step`, for every scenario (its components call
+  the same compiled drivers; on a Pinocchio arm, their Python twins).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._jit import NUMBA_ERROR
+from .._types import as_matrix
+from ..observers import DISCRETISATIONS, gate_threshold
+from ..record import Layout
+from ..scenarios import Scenario
+from .build import CHANNEL, build, build_environment, build_operator, build_sensor, true_theta
+from .health import (
+    DIV_COVARIANCE,
+    DIV_INNOVATION,
+    EIG_EVERY,
+    OK,
+    STOPPED,
+    innovation_health,
+    reason,
+    row_health,
+)
+from .system import TeleopSystem, init, step
+
+#: what a loop may raise on a state that has blown up (numba raises ZeroDivisionError for a
+#: float division by zero; math.sin(inf) a ValueError): the run ends as diverged there
+NUMERICAL_ERRORS = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, ValueError)
+#: the observers the compiled loop has a kernel for (registry name -> `compiled` code)
+COMPILED_OBSERVERS = {"eaob": 0, "nicosia": 1}
+
+
+class EngineError(ValueError):
+    """An engine that cannot run a scenario; the message says why (one line)."""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What an engine returns: the good rows of the record, how the run ended and the health of
+    the EAOB's covariances (None without them)."""
+
+    rec: np.ndarray
+    layout: Layout
+    status: str
+    t_diverged: float | None
+    reason: str | None
+    covariance: dict | None
+
+
+def n_steps(sc: Scenario) -> int:
+    """Samples of a run: ``t = 0, dt, …, duration``."""
+    return int(math.floor(sc.duration / sc.dt + 1e-9)) + 1
+
+
+def generators(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The run's two generators: sensor noise (``default_rng(seed)``) and sensor faults (a
+    child spawned from the same seed, so that faults leave the noise sequence as it was)."""
+    return (np.random.default_rng(seed),
+            np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,))))
+
+
+def _covariance(cov: np.ndarray) -> dict | None:
+    if not np.isfinite(cov[:, 0]).all():
+        return None
+    return {"min_eigenvalue": cov[:, 0].tolist(), "max_condition": cov[:, 1].tolist(),
+            "checked_every": EIG_EVERY}
+
+
+# -- reference -------------------------------------------------------------------------------
+
+
+class ReferenceEngine:
+    """The readable loop (`system.step`), for every scenario and for custom components."""
+
+    name = "reference"
+
+    def refuses(self, sc: Scenario) -> str | None:
+        """Never: every registered component has a readable class."""
+        return None
+
+    def run(self, sc: Scenario, system: TeleopSystem | None = None) -> Outcome:
+        """Run ``sc`` (on ``system`` when given: components built elsewhere)."""
+        system = build(sc) if system is None else system
+        layout = system.layout
+        off = layout.offsets
+        lim = sc.limits
+        steps = n_steps(sc)
+        rec = np.empty((steps, layout.width))
+        rng, fault_rng = generators(sc.seed)
+        state = init(system)
+        failed = np.zeros(2)
+        cov = np.empty((2, 2))
+        cov[:, 0], cov[:, 1] = np.inf, 0.0
+        positive_theta = sc.robot.kind == "planar2r"
+        from ..observers.ekf_kernels import covariance_ok, track_eigenvalues
+
+        with np.errstate(all="ignore"):
+            for k in range(steps):
+                try:
+                    state, row = step(system, state, rng, fault_rng, rec[k])
+                except NUMERICAL_ERRORS as exc:
+                    return Outcome(rec[:k], layout, "diverged", k * sc.dt,
+                                   f"{type(exc).__name__}: {exc}", _covariance(cov))
+                code, side, value = row_health(row, off, lim.max_speed, lim.max_force,
+                                               positive_theta)
+                if code == OK:
+                    side = innovation_health(row, off, failed, lim.max_innovation,
+                                             float(lim.max_failed_samples))
+                    code, value = (DIV_INNOVATION, failed[side]) if side >= 0 else (OK, 0.0)
+                if code == OK:
+                    for s, obs in enumerate((state.obs_m, state.obs_s)):
+                        P = getattr(obs, "P", None)
+                        if P is None:
+                            continue
+                        if not covariance_ok(P, np.zeros_like(P)):
+                            code, side = DIV_COVARIANCE, s
+                            break
+                        if k % EIG_EVERY == 0:
+                            track_eigenvalues(P, cov[s])
+                if code != OK:
+                    return Outcome(rec[:k], layout, "diverged", k * sc.dt,
+                                   reason(code, side, value, row, off, lim), _covariance(cov))
+        return Outcome(rec, layout, "ok", None, None, _covariance(cov))
+
+
+# -- fast (compiled) -------------------------------------------------------------------------
+
+_announced = False
+
+
+def _announce_compile() -> None:
+    """Say so on stderr when the compiled loop has no cached copy yet."""
+    global _announced
+    if _announced:
+        return
+    _announced = True
+    from numba import config
+
+    from . import compiled
+
+    cache = (Path(config.CACHE_DIR) if getattr(config, "CACHE_DIR", "")
+             else Path(compiled.__file__).parent / "__pycache__")
+    if not any(cache.rglob("compiled.run-*.nbi")):
+        print("teleobs: compiling the simulation engine (once; about a minute)...",
+              file=sys.stderr, flush=True)
+
+
+class CompiledEngine:
+    """`compiled.run`: the loop compiled whole (module docstring)."""
+
+    name = "fast"
+
+    def refuses(self, sc: Scenario) -> str | None:
+        """Why the compiled loop cannot run ``sc``, or None."""
+        if NUMBA_ERROR is not None:
+            return NUMBA_ERROR
+        if sc.robot.kind != "planar2r" or sc.model.backend != "closed-form":
+            return (f"the compiled engine runs the closed-form planar2r arm only (robot.kind = "
+                    f"{sc.robot.kind!r}, model.backend = {sc.model.backend!r})")
+        if sc.observer not in COMPILED_OBSERVERS:
+            return f"observer {sc.observer!r} has no kernel in the compiled loop"
+        if CHANNEL != "ideal":
+            return f"channel {CHANNEL!r} has no kernel in the compiled loop"
+        return None
+
+    def params(self, sc: Scenario) -> tuple[Any, Any, Layout]:
+        """The compiled loop's `compiled.Params` and `compiled.Draws` for ``sc``."""
+        from .compiled import Draws, Params
+
+        r, e, nc = sc.robot, sc.eaob, sc.nicosia
+        gm, gs = sc.controller.master, sc.controller.slave
+        n, m, p = 2, 2, 2
+        layout = Layout(n, m, p)
+        agents = (build_operator(sc), build_environment(sc))
+        width = max(a.params.size for a in agents)
+        agent = np.zeros((2, width))
+        for s, a in enumerate(agents):
+            agent[s, :a.params.size] = a.params
+        sensor = build_sensor(sc)
+        R = [as_matrix(getattr(e, side).R) for side in ("master", "slave")]
+        disc = e.discretisation
+        lim = sc.limits
+        pr = Params(
+            dt=float(sc.dt), geo=np.array([*r.link_lengths, *r.gravity], dtype=float), n=n, m=m,
+            off=layout.offsets,
+            theta=np.stack([true_theta(sc, "master"), true_theta(sc, "slave")]),
+            q0=np.array(r.q0, dtype=float), v0=np.array(r.v0, dtype=float),
+            agent_kind=np.array([a.kind for a in agents], dtype=np.int64), agent=agent,
+            plant_substeps=int(sc.plant.substeps),
+            sensor=np.array([sensor.sigma, sensor.dropout, sensor.outlier_probability,
+                             sensor.outlier_scale, sensor.resolution]),
+            faulty=sensor.faulty, observer=COMPILED_OBSERVERS[sc.observer],
+            disc=DISCRETISATIONS.index(disc),
+            obs_substeps=int(e.substeps if sc.observer == "eaob" else nc.substeps),
+            theta0=sc.model.theta_scale * np.array(r.theta, dtype=float),
+            Q=np.stack([as_matrix(e.master.Q), as_matrix(e.slave.Q)]),
+            R_d=np.stack([Ri if disc == "discrete" else Ri / sc.dt for Ri in R]),
+            R_inv=np.stack([np.linalg.inv(Ri) for Ri in R]),
+            P0=np.stack([as_matrix(e.master.P0), as_matrix(e.slave.P0)]),
+            f0=np.stack([np.array(e.master.f0, dtype=float), np.array(e.slave.f0, dtype=float)]),
+            gate=gate_threshold(e.gate, n),
+            K1=np.stack([as_matrix(nc.master.K1), as_matrix(nc.slave.K1)]),
+            K2=np.stack([as_matrix(nc.master.K2), as_matrix(nc.slave.K2)]),
+            sing_threshold=float(nc.singular_threshold), damping=float(nc.damping),
+            K_mc=as_matrix(gm.K_mc), K_mic=as_matrix(gm.K_mic), K_md=as_matrix(gm.K_md),
+            K_mp=as_matrix(gm.K_mp), K_sd=as_matrix(gs.K_sd), K_sp=as_matrix(gs.K_sp),
+            q_ref=np.array(gm.q_ref, dtype=float) if gm.q_ref else np.zeros(n),
+            limits=np.array([lim.max_speed, lim.max_force, lim.max_innovation,
+                             float(lim.max_failed_samples)]),
+            positive_theta=True,
+        )
+        steps = n_steps(sc)
+        rng, fault_rng = generators(sc.seed)
+        # the reference draws master then slave every sample: n normals each from the noise
+        # generator, and (with faults) n + 1 uniforms each from the fault generator
+        noise = (rng.standard_normal((steps, 2, n)) if sensor.sigma > 0.0
+                 else np.zeros((1, 2, n)))
+        faults = (fault_rng.random((steps, 2, n + 1)) if sensor.faulty
+                  else np.zeros((1, 2, n + 1)))
+        return pr, Draws(noise, faults), layout
+
+    def run(self, sc: Scenario, system: TeleopSystem | None = None) -> Outcome:
+        """Run ``sc`` in a thread without the GIL, so that this (main) thread stays free to
+        handle Ctrl-C and SIGTERM: an interruption asks the loop to stop (it looks every
+        `compiled.STOP_EVERY` samples), waits briefly for it and propagates. A numerical error
+        inside the loop ends the run as diverged at that sample; anything else propagates."""
+        if system is not None:
+            raise EngineError("the compiled engine builds its own components (custom "
+                              "components run on the reference engine)")
+        why = self.refuses(sc)
+        if why is not None:
+            raise EngineError(f"--engine fast cannot run this scenario: {why}")
+        from .compiled import run
+
+        _announce_compile()
+        pr, draws, layout = self.params(sc)
+        steps = n_steps(sc)
+        rec = np.empty((steps, layout.width))
+        ctrl = np.zeros(2, dtype=np.int64)  # [stop request, sample the loop is at]
+        cov = np.empty((2, 2))
+        cov[:, 0], cov[:, 1] = np.inf, 0.0
+        outcome: dict[str, Any] = {}
+
+        def target() -> None:
+            try:
+                outcome["result"] = run(rec, ctrl, steps, pr, draws, cov)
+            except BaseException as exc:  # handed to the main thread, which decides
+                outcome["error"] = exc
+
+        worker = threading.Thread(target=target, name="teleobs-fast", daemon=True)
+        worker.start()
+        try:
+            while worker.is_alive():
+                worker.join(0.25)
+        except BaseException:
+            ctrl[0] = 1  # the loop returns within STOP_EVERY samples
+            worker.join(0.5)  # not longer: a first compile cannot be stopped (a daemon thread)
+            raise
+        error = outcome.get("error")
+        covariance = _covariance(cov) if sc.observer == "eaob" else None
+        if error is not None:
+            if not isinstance(error, NUMERICAL_ERRORS):
+                raise error
+            k = int(ctrl[1])
+            return Outcome(rec[:k], layout, "diverged", k * sc.dt,
+                           f"{type(error).__name__}: {error}", covariance)
+        k, code, side, value = outcome["result"]
+        if code == STOPPED:  # only a stop request of ours: cannot happen here
+            raise RuntimeError("the compiled loop stopped without being asked to")
+        if code == OK:
+            return Outcome(rec, layout, "ok", None, None, covariance)
+        return Outcome(rec[:k], layout, "diverged", k * sc.dt,
+                       reason(code, side, value, rec[k], layout.offsets, sc.limits), covariance)
+
+
+#: the engines, fastest first (``auto`` takes the first that supports a scenario)
+ENGINES = {"fast": CompiledEngine(), "reference": ReferenceEngine()}
+CHOICES = ("auto", *ENGINES)
+
+
+def choose(sc: Scenario, name: str = "auto", custom: bool = False) -> Any:
+    """The engine ``name`` (``"auto"``: the fastest that supports ``sc``; ``custom``:
+    components built by the caller, which only the reference engine takes)."""
+    if name == "auto":
+        if custom:
+            return ENGINES["reference"]
+        return next(e for e in ENGINES.values() if e.refuses(sc) is None)
+    if name not in ENGINES:
+        raise EngineError(f"unknown engine {name!r}; choose one of {', '.join(CHOICES)}")
+    engine = ENGINES[name]
+    why = engine.refuses(sc)
+    if why is not None:
+        raise EngineError(f"--engine {name} cannot run this scenario: {why}")
+    return engine
+
+
+__all__ = ["CHOICES", "COMPILED_OBSERVERS", "ENGINES", "NUMERICAL_ERRORS", "CompiledEngine",
+           "EngineError", "Outcome", "ReferenceEngine", "choose", "generators", "n_steps"]
