@@ -203,7 +203,7 @@ def test_eaob_step_properties(inputs, disc, sign, gate):
     assert est.f.shape == (2,) and est.q.shape == (2,) and est.theta.shape == (2,)
     assert np.all(np.isfinite(new.x)) and np.all(np.isfinite(new.P))
     np.testing.assert_array_equal(new.P, new.P.T)
-    assert covariance_ok(new.P, np.zeros_like(new.P))
+    assert covariance_ok(new.P, np.zeros_like(new.P), new.P.shape[0])
     # what became of the sample: MISSING iff any entry is NaN; otherwise the gate decides on
     # the normalised innovation squared (the predicted state; kalman-bucy: the interval's
     # start, R / Ts), and without a gate (probability 1) a finite sample is always used

@@ -54,7 +54,7 @@ def _eaob_call(sc: Any) -> Any:
     dt, sub = sc.dt, sc.eaob.substeps
 
     def call() -> int:
-        return eaob_step(geo, x, P, dt, tau, y, -1.0, 2, 2, Q, R_d, R_inv, CD_EKF, sub, np.inf,
+        return eaob_step(geo, x, P, dt, tau, y, -1.0, 2, 8, Q, R_d, R_inv, CD_EKF, sub, np.inf,
                          work)
 
     call()  # compile, or load from the cache

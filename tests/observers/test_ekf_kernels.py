@@ -46,7 +46,7 @@ def test_cov_derivative_is_f_p_plus_p_ft_plus_q(kb, rng):
         want_x = want_x + K @ (y - x[:n])
         want_P = want_P - K @ _H(n, nx) @ P
     out_x, out_P, work = np.empty(nx), np.empty((nx, nx)), np.empty((nx, nx))
-    cov_derivative(x, P, a, A, Q, kb, y, np.linalg.inv(R), n, out_x, out_P, work)
+    cov_derivative(x, P, a, A, Q, kb, y, np.linalg.inv(R), n, nx, out_x, out_P, work)
     np.testing.assert_allclose(out_x, want_x, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(out_P, want_P, rtol=1e-11, atol=1e-11)
 
@@ -58,9 +58,9 @@ def test_joseph_correct_and_nis_equal_the_oracle(rng):
         want_x, want_P, _ = ekf.correct(x, P, y, _H(n, nx), R)
         want_nis = ekf.nis(x, P, y, _H(n, nx), R)
         L, r = np.empty((n, n)), np.empty(n)
-        assert nis(x, P, y, R, L, r) == pytest.approx(want_nis, rel=1e-11)
+        assert nis(x, P, y, R, L, r, n) == pytest.approx(want_nis, rel=1e-11)
         got_x, got_P = x.copy(), P.copy()
-        joseph_correct(got_x, got_P, y, R, np.empty((nx, n)), L, np.empty((nx, nx)), r)
+        joseph_correct(got_x, got_P, y, R, np.empty((nx, 2 * n)), L, np.empty((nx, nx)), r, n, nx)
         np.testing.assert_allclose(got_x, want_x, rtol=1e-11, atol=1e-12)
         np.testing.assert_allclose(got_P, want_P, rtol=1e-10, atol=1e-12)
         np.testing.assert_array_equal(got_P, got_P.T)
@@ -69,7 +69,7 @@ def test_joseph_correct_and_nis_equal_the_oracle(rng):
 def test_an_indefinite_innovation_covariance_is_a_numerical_error():
     P = -np.eye(8)
     with pytest.raises(ValueError, match="not positive definite"):
-        nis(np.zeros(8), P, np.ones(2), 0.5 * np.eye(2), np.empty((2, 2)), np.empty(2))
+        nis(np.zeros(8), P, np.ones(2), 0.5 * np.eye(2), np.empty((2, 2)), np.empty(2), 2)
 
 
 def _oracle_step(obs, x, P, dt, tau, y):

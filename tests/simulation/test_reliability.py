@@ -144,7 +144,7 @@ def _oracle_covariance_ok(P):
 @pytest.mark.parametrize("name", list(_matrices()))
 def test_covariance_health_check(name):
     P, healthy = _matrices()[name]
-    assert covariance_ok(P, np.zeros((8, 8))) is healthy
+    assert covariance_ok(P, np.zeros((8, 8)), 8) is healthy
     assert _oracle_covariance_ok(P) is healthy
 
 

@@ -47,37 +47,38 @@ class MasterState:
     integral: Vector
 
 
-def master_work(n: int, m: int) -> tuple:
+@njit
+def master_work(n, m):
     """Scratch arrays of `master_torque`."""
     return np.empty((m, n)), np.empty(m), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
 
 
 @njit(inline="always")
 def master_torque(model, q, v, f_h, f_e, theta, integral, K_mc, K_mic, K_md, K_mp, dt, q_ref,
-                  work, tau):
-    """(11), (13): ``T_m`` into ``tau``, the integral of (13b) updated in place."""
+                  work, tau, n, m):
+    """(11), (13): ``T_m`` into ``tau``, the integral of (13b) updated in place; ``n``
+    joints, ``m`` task axes."""
     J, d, err, u, w, a_m = work
-    n = q.size
     jacobian(model, q, J)
-    for c in range(d.size):
+    for c in range(m):
         d[c] = f_h[c] - f_e[c]
     # err = Jᵀ (f̂_h − f̂_e)
-    mtv(J, d, err)
+    mtv(J, d, err, m, n)
     for i in range(n):
         integral[i] = integral[i] + dt * err[i]
     # q_f = K_mc err + K_mic ∫ err, kept in u
-    mv(K_mc, err, u)
-    mv(K_mic, integral, w)
+    mv(K_mc, err, u, n, n)
+    mv(K_mic, integral, w, n, n)
     for i in range(n):
         u[i] = u[i] + w[i]
-    mv(K_md, v, w)
+    mv(K_md, v, w, n, n)
     for i in range(n):
         err[i] = (q_ref[i] + u[i]) - q[i]
-    mv(K_mp, err, a_m)
+    mv(K_mp, err, a_m, n, n)
     for i in range(n):
         a_m[i] = -w[i] + a_m[i]
     inverse_dynamics(model, q, v, a_m, theta, tau)
-    mtv(J, f_h, w)
+    mtv(J, f_h, w, m, n)
     for i in range(n):
         tau[i] = tau[i] - w[i]
 
@@ -106,7 +107,8 @@ class MasterForceController:
         tau = np.empty(model.nq)
         self._torque(model.params, est.q, est.v, est.f, np.ascontiguousarray(packet.f_e),
                      est.theta, integral, g.K_mc, g.K_mic, g.K_md, g.K_mp, float(self.dt),
-                     self.q_ref, master_work(model.nq, model.n_task), tau)
+                     self.q_ref, master_work(model.nq, model.n_task), tau, model.nq,
+                     model.n_task)
         return MasterState(integral), tau
 
 

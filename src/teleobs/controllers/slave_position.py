@@ -36,27 +36,27 @@ class SlaveGains:
     K_sp: Matrix
 
 
-def slave_work(n: int, m: int) -> tuple:
+@njit
+def slave_work(n, m):
     """Scratch arrays of `slave_torque`."""
     return np.empty((m, n)), np.empty(n), np.empty(n), np.empty(n)
 
 
 @njit(inline="always")
-def slave_torque(model, q, v, f, theta, q_m, v_m, a_m, K_sd, K_sp, work, tau):
-    """(12), (14): ``T_s`` into ``tau``."""
+def slave_torque(model, q, v, f, theta, q_m, v_m, a_m, K_sd, K_sp, work, tau, n, m):
+    """(12), (14): ``T_s`` into ``tau``; ``n`` joints, ``m`` task axes."""
     J, d, u, a_s = work
-    n = q.size
     for i in range(n):
         d[i] = v_m[i] - v[i]
-    mv(K_sd, d, u)
+    mv(K_sd, d, u, n, n)
     for i in range(n):
         d[i] = q_m[i] - q[i]
-    mv(K_sp, d, a_s)
+    mv(K_sp, d, a_s, n, n)
     for i in range(n):
         a_s[i] = (a_m[i] + u[i]) + a_s[i]
     inverse_dynamics(model, q, v, a_s, theta, tau)
     jacobian(model, q, J)
-    mtv(J, f, u)
+    mtv(J, f, u, m, n)
     for i in range(n):
         tau[i] = tau[i] + u[i]
 
@@ -79,7 +79,8 @@ class SlavePositionController:
         g, model = self.gains, self.model
         tau = np.empty(model.nq)
         self._torque(model.params, est.q, est.v, est.f, est.theta, packet.q, packet.v,
-                     packet.a, g.K_sd, g.K_sp, slave_work(model.nq, model.n_task), tau)
+                     packet.a, g.K_sd, g.K_sp, slave_work(model.nq, model.n_task), tau,
+                     model.nq, model.n_task)
         return None, tau
 
 

@@ -33,7 +33,7 @@ class Spring:
         """``k (z − rest)``: the force the slave exerts on the environment, N."""
         out = np.empty(np.size(self.rest))
         z = np.asarray(z, dtype=float)
-        agent_force(self.kind, self.params, float(t), z, z, out)  # the force ignores zdot
+        agent_force(self.kind, self.params, float(t), z, z, out, out.size)  # no zdot needed
         return out
 
 
@@ -61,7 +61,7 @@ class Wall:
         """The force the slave exerts on the wall, N (along the normal, pushing only)."""
         out = np.empty(np.size(self.point))
         z = np.asarray(z, dtype=float)
-        agent_force(self.kind, self.params, float(t), z, z, out)  # the force ignores zdot
+        agent_force(self.kind, self.params, float(t), z, z, out, out.size)  # no zdot needed
         return out
 
 

@@ -1,7 +1,7 @@
 r"""The agents' forces as one compiled kernel (the only place they are written), called by the
 readable agents and by every plant driver.
 
-``agent_force(kind, params, t, z, zdot, out)``: the end-effector force (N) at time ``t`` on an
+``agent_force(kind, params, t, z, zdot, out, m)``: the end-effector force (N) at time ``t`` on an
 end effector at ``z`` moving at ``zdot``, for
 
 - `FILTERED_STEP`, ``params = [ω, A₁ … A_m]``: ``f_h = A (1 − e^{−ωt} (1 + ωt))`` (4.3.1);
@@ -20,9 +20,8 @@ FILTERED_STEP, SPRING, WALL = 0, 1, 2
 
 
 @njit(inline="always")
-def agent_force(kind, params, t, z, zdot, out):
+def agent_force(kind, params, t, z, zdot, out, m):
     """The force of agent ``kind`` into ``out`` (m,) (module docstring)."""
-    m = out.size
     if kind == FILTERED_STEP:
         wt = params[0] * max(t, 0.0)
         s = 1.0 - math.exp(-wt) * (1.0 + wt)

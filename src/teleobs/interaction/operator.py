@@ -32,7 +32,7 @@ class FilteredStep:
         """``f_h(t)``; independent of the end effector's motion."""
         out = np.empty(np.size(self.amplitude))
         # the force depends on time only
-        agent_force(self.kind, self.params, float(t), out, out, out)
+        agent_force(self.kind, self.params, float(t), out, out, out, out.size)
         return out
 
 

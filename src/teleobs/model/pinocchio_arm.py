@@ -276,12 +276,20 @@ def _force_accel(arm: PinocchioArm, q: Vector, v: Vector, tau: Vector, f: Vector
     out[:] = arm.force_forward_dynamics(q, v, tau, f, theta, sign)
 
 
-def _force_rows(arm: PinocchioArm, q: Vector, v: Vector, tau: Vector, f: Vector,
-                theta: Vector, sign: float, a_out: Vector, A: Matrix) -> None:
-    arm.force_dynamics_derivatives(q, v, tau, f, theta, sign, a_out, A)
+def _kinematics(arm: PinocchioArm, q: Vector, z: Vector, J: Matrix) -> None:
+    z[:] = arm.forward_kinematics(q)
+    J[:] = arm.jacobian(q)
 
 
-KERNELS = {"fk": _fk, "jacobian": _jacobian, "forward_dynamics": _forward_dynamics,
+def _force_rows(arm: PinocchioArm, x: Vector, tau: Vector, sign: float, a_out: Vector,
+                A: Matrix) -> None:
+    n, m = arm.nq, arm.n_task
+    arm.force_dynamics_derivatives(x[:n], x[n:2 * n], tau, x[2 * n:2 * n + m], x[2 * n + m:],
+                                   sign, a_out, A)
+
+
+KERNELS = {"fk": _fk, "jacobian": _jacobian, "kinematics": _kinematics,
+           "forward_dynamics": _forward_dynamics,
            "inverse_dynamics": _inverse_dynamics, "force_accel": _force_accel,
            "force_rows": _force_rows}
 PinocchioArm.kernels = KERNELS

@@ -158,7 +158,8 @@ class Planar2R:
                                    theta: Vector, sign: float) -> ForceDynamicsDerivatives:
         """``FD(q, v, τ + s Jᵀ f, θ)`` and its rows of (19) (`planar2r_kernels.force_rows`)."""
         a, A = np.empty(2), np.empty((2, 8))
-        k.force_rows(self.params, q, v, tau, f, theta, float(sign), a, A)
+        x = np.concatenate((q, v, f, theta)).astype(float)
+        k.force_rows(self.params, x, np.ascontiguousarray(tau, dtype=float), float(sign), a, A)
         return ForceDynamicsDerivatives(a=a, da_dx=A)
 
 

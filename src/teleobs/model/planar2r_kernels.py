@@ -16,6 +16,9 @@ import math
 
 from .._jit import njit
 
+#: the arm's sizes: joints, task axes, inertial parameters
+NQ, N_TASK, N_THETA = 2, 2, 2
+
 # -- scalars ---------------------------------------------------------------------------------
 
 
@@ -181,6 +184,15 @@ def jacobian(geo, q, out):
 
 
 @njit(inline="always")
+def kinematics(geo, q, z, J):
+    """``z = Z(q)`` and ``J = J(q)`` from one evaluation of the angles' sines and cosines."""
+    l1, l2 = geo[0], geo[1]
+    q1, q2 = q[0], q[1]
+    z[0], z[1] = fk2(q1, q2, l1, l2)
+    J[0, 0], J[0, 1], J[1, 0], J[1, 1] = jac2(q1, q2, l1, l2)
+
+
+@njit(inline="always")
 def forward_dynamics(geo, q, v, tau, theta, out):
     """``out = M⁻¹ (τ − C v − g)``."""
     out[0], out[1], _, _, _ = accel2(q[0], q[1], v[0], v[1], tau[0], tau[1], theta[0],
@@ -205,20 +217,21 @@ def force_accel(geo, q, v, tau, f, theta, sign, out):
 
 
 @njit(inline="always")
-def force_rows(geo, q, v, tau, f, theta, sign, a_out, A):
-    """``a = FD(q, v, τ + s Jᵀ f, θ)`` into ``a_out`` and its Jacobian in ``[q, v, f, θ]`` into
-    ``A`` (2, 8), the acceleration rows of (19)::
+def force_rows(geo, x, tau, sign, a_out, A):
+    """At the state ``x = [q, v, f, θ]`` (8,) of an EAOB: ``a = FD(q, v, τ + s Jᵀ f, θ)`` into
+    ``a_out`` and its Jacobian in ``[q, v, f, θ]`` into ``A`` (2, 8), the acceleration rows of
+    (19)::
 
         ∂a/∂q = ∂FD/∂q + s M⁻¹ ∂(Jᵀ f)/∂q,   ∂a/∂f = s M⁻¹ Jᵀ,   ∂a/∂v, ∂a/∂θ of FD
     """
     l1, l2 = geo[0], geo[1]
-    q1, q2, f1, f2 = q[0], q[1], f[0], f[1]
+    q1, q2, f1, f2 = x[0], x[1], x[4], x[5]
     j11, j12, j21, j22 = jac2(q1, q2, l1, l2)
     tau1 = tau[0] + sign * (j11 * f1 + j21 * f2)
     tau2 = tau[1] + sign * (j12 * f1 + j22 * f2)
     # columns 4, 5 of A hold M⁻¹ from fd_derivatives2, replaced below by s M⁻¹ Jᵀ
-    a_out[0], a_out[1] = fd_derivatives2(q1, q2, v[0], v[1], tau1, tau2, theta[0], theta[1],
-                                         l1, l2, geo[2], geo[3], A)
+    a_out[0], a_out[1] = fd_derivatives2(q1, q2, x[2], x[3], tau1, tau2, x[6], x[7], l1, l2,
+                                         geo[2], geo[3], A)
     i11, i12, i22 = A[0, 4], A[0, 5], A[1, 5]
     d11, d22 = jtd2(q1, q2, f1, f2, l1, l2)
     r00, r01, r10, r11 = _minv_times(i11, i12, i22, d11, d22, d22, d22)
@@ -228,6 +241,7 @@ def force_rows(geo, q, v, tau, f, theta, sign, a_out, A):
     A[0, 4], A[0, 5], A[1, 4], A[1, 5] = sign * p00, sign * p01, sign * p10, sign * p11
 
 
-__all__ = ["accel2", "coriolis2", "fd_derivatives2", "fk", "fk2", "force_accel", "force_rows",
-           "forward_dynamics", "gravity2", "gravity_basis2", "id2", "inverse_dynamics", "jac2",
-           "jacobian", "jtd2", "mass2", "nle2", "regressor2"]
+__all__ = ["NQ", "N_TASK", "N_THETA", "accel2", "coriolis2", "fd_derivatives2", "fk", "fk2",
+           "force_accel", "force_rows", "forward_dynamics", "gravity2", "gravity_basis2", "id2",
+           "inverse_dynamics", "jac2", "jacobian", "jtd2", "kinematics", "mass2", "nle2",
+           "regressor2"]

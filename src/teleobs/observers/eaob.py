@@ -178,8 +178,9 @@ class ExtendedActiveObserver:
         tau = np.ascontiguousarray(meas.tau, dtype=float)
         y = np.ascontiguousarray(meas.q, dtype=float)
         sample = self._step(self.model.params, x, P, float(meas.t - state.t), tau, y,
-                            self.force_sign, self.n, self.m, self._Q, self.R_d, self.R_inv,
-                            self.code, int(st.substeps), float(st.gate), eaob_work(self.n, self.nx))
+                            self.force_sign, self.n, self.nx, self._Q, self.R_d, self.R_inv,
+                            self.code, int(st.substeps), float(st.gate),
+                            eaob_work(self.n, self.nx))
         return EaobState(meas.t, x, P), self.estimate(x, tau, int(sample))
 
     def estimate(self, x: Vector, tau: Vector, sample: int = USED) -> ForceEstimate:

@@ -25,30 +25,34 @@ KALMAN_BUCY, CD_EKF, DISCRETE = 0, 1, 2
 USED, MISSING, REJECTED = 0, 1, 2
 
 
-def eaob_work(n: int, nx: int) -> tuple:
+@njit
+def eaob_work(n, nx):
     """The scratch arrays of `eaob_step` (allocate once a run, reuse every sample)."""
     return (np.empty((4, nx)), np.empty((4, nx, nx)), np.empty(nx), np.empty((nx, nx)),
-            np.empty(n), np.empty((n, nx)), np.empty((nx, nx)), np.empty((nx, n)),
+            np.empty(n), np.empty((n, nx)), np.empty((nx, nx)), np.empty((nx, 2 * n)),
             np.empty((n, n)), np.empty(n), np.zeros((nx, nx)))
 
 
 @njit(inline="always")
-def eaob_step(model, x, P, dt, tau, y, sign, n, m, Q, R_d, Rinv, disc, substeps, gate, work):
+def eaob_step(model, x, P, dt, tau, y, sign, n, nx, Q, R_d, Rinv, disc, substeps, gate,
+              work):
     """One EAOB step in place on ``x`` (nx,), ``P`` (nx, nx): predict over ``dt`` under the
     torque ``tau`` held, then use the sample ``y`` (n,); returns `USED`, `MISSING` (a
     non-finite entry: predict only) or `REJECTED` (NIS above ``gate``: predict only).
 
     ``disc``: `CD_EKF` (RK4 on ``ẋ = f``, ``Ṗ = F P + P Fᵀ + Q``, then a Joseph update with
     ``R_d = R / Ts``), `KALMAN_BUCY` ((18) with ``y`` held; the gate uses ``R_d``) or `DISCRETE`
-    (``P⁻ = Φ P Φᵀ + Q``, ``R_d = R``). ``Rinv`` = ``R⁻¹`` (Kalman–Bucy). ``work``: `eaob_work`.
+    (``P⁻ = Φ P Φᵀ + Q``, ``R_d = R``). ``Rinv`` = ``R⁻¹`` (Kalman–Bucy). ``n`` joints,
+    ``nx`` states; ``work``: `eaob_work`.
     """
     kx, kp, xs, Ps, a, A, AP, K, L, r, zero = work
-    nx = x.size
-    kp2 = kp.reshape(4, nx * nx)
-    P1, Ps1 = P.reshape(nx * nx), Ps.reshape(nx * nx)
-    sample = USED if all_finite(y) else MISSING
+    nn = nx * nx
+    kp2 = kp.reshape(4, nn)
+    P1, Ps1 = P.reshape(nn), Ps.reshape(nn)
+    sample = USED if all_finite(y, n) else MISSING
     kb = disc == KALMAN_BUCY
-    if kb and sample == USED and dt > 0.0 and gate < math.inf and nis(x, P, y, R_d, L, r) > gate:
+    if (kb and sample == USED and dt > 0.0 and gate < math.inf
+            and nis(x, P, y, R_d, L, r, n) > gate):
         sample = REJECTED
     absorb = kb and sample == USED
     if dt > 0.0:
@@ -59,24 +63,23 @@ def eaob_step(model, x, P, dt, tau, y, sign, n, m, Q, R_d, Rinv, disc, substeps,
                 if s == 0:
                     px, pP = x, P
                 else:
-                    rk4_point(x, kx[s - 1], NODES[s] * h, xs)
-                    rk4_point(P1, kp2[s - 1], NODES[s] * h, Ps1)
+                    rk4_point(x, kx[s - 1], NODES[s] * h, xs, nx)
+                    rk4_point(P1, kp2[s - 1], NODES[s] * h, Ps1, nn)
                     px, pP = xs, Ps
-                force_rows(model, px[:n], px[n:2 * n], tau, px[2 * n:2 * n + m], px[2 * n + m:],
-                           sign, a, A)
-                cov_derivative(px, pP, a, A, Qi, absorb, y, Rinv, n, kx[s], kp[s], AP)
-            rk4_combine(x, kx, h)
-            rk4_combine(P1, kp2, h)
-        symmetrise(P)
+                force_rows(model, px, tau, sign, a, A)
+                cov_derivative(px, pP, a, A, Qi, absorb, y, Rinv, n, nx, kx[s], kp[s], AP)
+            rk4_combine(x, kx, h, nx)
+            rk4_combine(P1, kp2, h, nn)
+        symmetrise(P, nx)
         if disc == DISCRETE:
             for i in range(nx):
                 for k in range(nx):
                     P[i, k] = P[i, k] + Q[i, k]
     if not kb:
-        if sample == USED and gate < math.inf and nis(x, P, y, R_d, L, r) > gate:
+        if sample == USED and gate < math.inf and nis(x, P, y, R_d, L, r, n) > gate:
             sample = REJECTED
         if sample == USED:
-            joseph_correct(x, P, y, R_d, K, L, AP, r)
+            joseph_correct(x, P, y, R_d, K, L, AP, r, n, nx)
     return sample
 
 

@@ -16,11 +16,11 @@ import math
 import numpy as np
 
 from .._jit import njit
-from .._linalg import cholesky, cholesky_solve, forward_solve, symmetrise
+from .._linalg import cholesky, cholesky_solve, forward_solve
 
 
 @njit(inline="always")
-def cov_derivative(x, P, a, A, Q, kb, y, Rinv, n, out_x, out_P, AP):
+def cov_derivative(x, P, a, A, Q, kb, y, Rinv, n, nx, out_x, out_P, AP):
     """``(ẋ, Ṗ)`` of the mean and covariance ODEs at ``(x, P)`` into ``out_x``, ``out_P``::
 
         ẋ = [v; a; 0],   Ṗ = F P + (F P)ᵀ + Q                        (CD-EKF prediction)
@@ -29,7 +29,6 @@ def cov_derivative(x, P, a, A, Q, kb, y, Rinv, n, out_x, out_P, AP):
     ``a`` (n,) and ``A`` (n, nx) the model's acceleration and its rows (19); ``AP`` (n, nx)
     work.
     """
-    nx = x.size
     for i in range(n):
         out_x[i] = x[n + i]
         out_x[n + i] = a[i]
@@ -73,20 +72,19 @@ def cov_derivative(x, P, a, A, Q, kb, y, Rinv, n, out_x, out_P, AP):
 
 
 @njit(inline="always")
-def nis(x, P, y, R, L, r):
+def nis(x, P, y, R, L, r, n):
     """Normalised innovation squared ``rᵀ S⁻¹ r = |L⁻¹ r|²``, ``r = y − H x``,
     ``S = H P Hᵀ + R = L Lᵀ`` (``L`` (n, n), ``r`` (n,) work). For a consistent filter it is
     chi-square with n degrees of freedom: the standard outlier gate (Bar-Shalom, Li &
     Kirubarajan 2001, §5.4)."""
-    n = y.size
     for i in range(n):
         for j in range(n):
             L[i, j] = P[i, j] + R[i, j]
-    if not cholesky(L):
+    if not cholesky(L, n):
         raise ValueError("innovation covariance S = H P Hᵀ + R is not positive definite")
     for i in range(n):
         r[i] = y[i] - x[i]
-    forward_solve(L, r)
+    forward_solve(L, r, n)
     acc = 0.0
     for i in range(n):
         acc += r[i] * r[i]
@@ -94,29 +92,32 @@ def nis(x, P, y, R, L, r):
 
 
 @njit(inline="always")
-def joseph_correct(x, P, y, R, K, L, AP, r):
-    """Measurement update in Joseph form, in place; ``K`` (nx, n), ``L`` (n, n), ``AP``
-    (nx, nx), ``r`` (n,) work::
+def joseph_correct(x, P, y, R, K, L, AP, r, n, nx):
+    """Measurement update in Joseph form, in place; ``K`` (nx, 2n) work (``K`` in its first
+    ``n`` columns, ``K R`` in the next), ``L`` (n, n), ``AP`` (nx, nx), ``r`` (n,) work::
 
         S = H P Hᵀ + R,  K = P Hᵀ S⁻¹,  x += K (y − H x),
-        P = (I − K H) P (I − K H)ᵀ + K R Kᵀ
+        P = (I − K H) P (I − K H)ᵀ + K R Kᵀ = A P + (K R − (A P) Hᵀ) Kᵀ,   A = I − K H
 
     Joseph form keeps ``P`` symmetric positive semi-definite under round-off, where
     ``(I − K H) P`` does not."""
-    n = y.size
-    nx = x.size
     for i in range(n):
         for j in range(n):
             L[i, j] = P[i, j] + R[i, j]
-    if not cholesky(L):
+    if not cholesky(L, n):
         raise ValueError("innovation covariance S = H P Hᵀ + R is not positive definite")
-    # K = P Hᵀ S⁻¹: row i solves S kᵢ = P[:n, i] (S symmetric)
+    # K = P Hᵀ S⁻¹: row i solves S kᵢ = P[:n, i] (S symmetric); then K R
     for i in range(nx):
         for c in range(n):
             r[c] = P[c, i]
-        cholesky_solve(L, r)
+        cholesky_solve(L, r, n)
         for c in range(n):
             K[i, c] = r[c]
+        for d in range(n):
+            acc = 0.0
+            for c in range(n):
+                acc += r[c] * R[c, d]
+            K[i, n + d] = acc
     for c in range(n):
         r[c] = y[c] - x[c]
     for i in range(nx):
@@ -124,35 +125,33 @@ def joseph_correct(x, P, y, R, K, L, AP, r):
         for c in range(n):
             acc += K[i, c] * r[c]
         x[i] = x[i] + acc
-    # A P with A = I − K H: only columns 0..n−1 of A differ from I
+    # A P = P − K P[:n, :]
     for i in range(nx):
         for k in range(nx):
             acc = P[i, k]
             for c in range(n):
                 acc -= K[i, c] * P[c, k]
             AP[i, k] = acc
-    # P = (A P) Aᵀ + K R Kᵀ
+    # P = A P + (K R − (A P)[:, :n]) Kᵀ, symmetric: the upper triangle, mirrored
     for i in range(nx):
-        for k in range(nx):
-            acc = AP[i, k]
+        for k in range(i, nx):
+            acc = 0.0
             for c in range(n):
-                acc -= AP[i, c] * K[k, c]
-            kr = 0.0
+                acc += (K[i, n + c] - AP[i, c]) * K[k, c]
+            u = AP[i, k] + acc
+            acc = 0.0
             for c in range(n):
-                rk = 0.0
-                for d in range(n):
-                    rk += R[c, d] * K[k, d]
-                kr += K[i, c] * rk
-            P[i, k] = acc + kr
-    symmetrise(P)
+                acc += (K[k, n + c] - AP[k, c]) * K[i, c]
+            w = AP[k, i] + acc
+            P[i, k] = 0.5 * (u + w)
+            P[k, i] = P[i, k]
 
 
 @njit(inline="always")
-def covariance_ok(P, L):
+def covariance_ok(P, L, n):
     """Whether ``P`` is a healthy covariance: a Cholesky factorisation (into ``L``) exists in
     which a zero pivot is allowed only for a state decoupled from the others (a frozen state,
-    zero in ``Q`` and ``P0``); tolerance 1e-14 of the largest variance."""
-    n = P.shape[0]
+    zero in ``Q`` and ``P0``); tolerance 1e-14 of the largest variance (``P`` n × n)."""
     eps = 0.0
     for j in range(n):
         if not math.isfinite(P[j, j]):

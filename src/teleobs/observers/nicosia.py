@@ -97,51 +97,50 @@ def damped_inverse_transpose(jac, b, threshold, damping, out):
     out[:] = np.linalg.solve(JJt + lam2 * np.eye(m), jac @ b)
 
 
-def nicosia_work(n: int, m: int) -> tuple:
+@njit
+def nicosia_work(n, m):
     """Scratch arrays of `nicosia_step` and `nicosia_estimate`."""
     return (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(n), np.empty(n), np.empty((m, n)))
 
 
 @njit(inline="always")
-def nicosia_step(model, x, dt, tau, y, K1, K2, theta, substeps, work):
+def nicosia_step(model, x, dt, tau, y, K1, K2, theta, substeps, work, n):
     """Integrate (20) over ``dt`` in place on ``x = [q̂, v̂]`` (2n,), the sample ``y`` and the
-    torque ``tau`` held (RK4, ``substeps`` steps)."""
+    torque ``tau`` held (RK4, ``substeps`` steps); ``n`` joints."""
     K, xs, e, b, _ = work
-    n = y.size
     if dt > 0.0:
         h = dt / substeps
         for _ in range(substeps):
             for s in range(4):
                 p = x
                 if s:
-                    rk4_point(x, K[s - 1], NODES[s] * h, xs)
+                    rk4_point(x, K[s - 1], NODES[s] * h, xs, 2 * n)
                     p = xs
                 for i in range(n):
                     e[i] = y[i] - p[i]
                 # (20a) q̂̇ = v̂ + K1 e
-                mv(K1, e, K[s, :n])
+                mv(K1, e, K[s, :n], n, n)
                 for i in range(n):
                     K[s, i] = p[n + i] + K[s, i]
                 # (20b) v̂̇ = M⁻¹ (T − C v̂ − g + K2 e)
-                mv(K2, e, b)
+                mv(K2, e, b, n, n)
                 for i in range(n):
                     b[i] = tau[i] + b[i]
                 forward_dynamics(model, p[:n], p[n:], b, theta, K[s, n:])
-            rk4_combine(x, K, h)
+            rk4_combine(x, K, h, 2 * n)
 
 
 @njit(inline="always")
-def nicosia_estimate(model, x, tau, y, K2, theta, sign, threshold, damping, work, f, a):
+def nicosia_estimate(model, x, tau, y, K2, theta, sign, threshold, damping, work, f, a, n, m):
     """(21) ``f̂ = s J(q̂)⁻ᵀ K2 e`` into ``f`` and the model acceleration of (20b) into ``a``,
-    at ``x = [q̂, v̂]``, ``e = y − q̂``."""
+    at ``x = [q̂, v̂]``, ``e = y − q̂``; ``n`` joints, ``m`` task axes."""
     _, _, e, b, J = work
-    n = y.size
     for i in range(n):
         e[i] = y[i] - x[i]
-    mv(K2, e, b)
+    mv(K2, e, b, n, n)
     jacobian(model, x[:n], J)
     damped_inverse_transpose(J, b, threshold, damping, f)
-    for i in range(f.size):
+    for i in range(m):
         f[i] = sign * f[i]
     for i in range(n):
         b[i] = tau[i] + b[i]
@@ -190,17 +189,17 @@ class NicosiaObserver:
         st, model = self.settings, self.model
         n, m = model.nq, model.n_task
         y = np.ascontiguousarray(meas.q, dtype=float)
-        sample = USED if all_finite(y) else MISSING
+        sample = USED if all_finite(y, n) else MISSING
         if sample == MISSING:
             y = state.y
         tau = np.ascontiguousarray(meas.tau, dtype=float)
         x = np.concatenate((state.q, state.v)).astype(float)
         work = nicosia_work(n, m)
         self._step(model.params, x, float(meas.t - state.t), tau, y, self._K1, self._K2,
-                   self._theta, int(st.substeps), work)
+                   self._theta, int(st.substeps), work, n)
         f, a = np.empty(m), np.empty(n)
         self._estimate(model.params, x, tau, y, self._K2, self._theta, self.force_sign,
-                       float(st.singular_threshold), float(st.damping), work, f, a)
+                       float(st.singular_threshold), float(st.damping), work, f, a, n, m)
         est = ForceEstimate(q=x[:n].copy(), v=x[n:].copy(), a=a, f=f, theta=self._theta.copy(),
                             sample=sample)
         return NicosiaState(meas.t, x[:n].copy(), x[n:].copy(), np.array(y, dtype=float)), est

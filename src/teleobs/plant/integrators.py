@@ -21,17 +21,17 @@ NODES = (0.0, 0.5, 0.5, 1.0)
 
 
 @njit(inline="always")
-def rk4_point(x, k, c, out):
-    """``out = x + c k``: the point of the next stage."""
-    for i in range(x.size):
+def rk4_point(x, k, c, out, size):
+    """``out = x + c k``: the point of the next stage (vectors of ``size``)."""
+    for i in range(size):
         out[i] = x[i] + c * k[i]
 
 
 @njit(inline="always")
-def rk4_combine(x, K, h):
-    """``x ← x + (h/6) (K₀ + 2 K₁ + 2 K₂ + K₃)`` in place (``K`` (4, x.size))."""
+def rk4_combine(x, K, h, size):
+    """``x ← x + (h/6) (K₀ + 2 K₁ + 2 K₂ + K₃)`` in place (``K`` (4, size))."""
     w = h / 6.0
-    for i in range(x.size):
+    for i in range(size):
         x[i] = x[i] + w * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
 
 
@@ -49,9 +49,9 @@ def integrate(f: Rhs, t: float, x: Vector, dt: float, substeps: int) -> Vector:
         ti = t + i * h
         for s in range(4):
             if s:
-                rk4_point(x, K[s - 1], NODES[s] * h, point)
+                rk4_point(x, K[s - 1], NODES[s] * h, point, x.size)
             K[s] = f(ti + NODES[s] * h, x if s == 0 else point)
-        rk4_combine(x, K, h)
+        rk4_combine(x, K, h, x.size)
     return x
 
 

@@ -19,40 +19,39 @@ from .._types import Vector
 from ..interaction import Agent
 from ..interaction.forces import agent_force
 from ..model import ManipulatorModel, driver_for
-from ..model.planar2r_kernels import fk, forward_dynamics, jacobian
+from ..model.planar2r_kernels import forward_dynamics, kinematics
 from .integrators import NODES, rk4_combine, rk4_point
 
 
-def plant_work(n: int, m: int) -> tuple:
+@njit
+def plant_work(n, m):
     """Scratch arrays of `plant_step`."""
     return (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(m), np.empty(m), np.empty((m, n)),
             np.empty(m), np.empty(n))
 
 
 @njit(inline="always")
-def plant_step(model, x, tau, t, dt, sign, kind, agent, theta, substeps, work):
+def plant_step(model, x, tau, t, dt, sign, kind, agent, theta, substeps, work, n, m):
     """Integrate ``x = [q, v]`` (2n,) in place over ``[t, t + dt]`` with ``tau`` held, RK4 in
-    ``substeps`` steps; the agent's force ``f`` (`interaction.forces`) acts as ``τ + s Jᵀ f``."""
+    ``substeps`` steps; the agent's force ``f`` (`interaction.forces`) acts as ``τ + s Jᵀ f``;
+    ``n`` joints, ``m`` task axes."""
     K, xs, z, zdot, J, f, tau_f = work
-    n = tau.size
-    m = f.size
     h = dt / substeps
     for i in range(substeps):
         ti = t + i * h
         for s in range(4):
             p = x
             if s:
-                rk4_point(x, K[s - 1], NODES[s] * h, xs)
+                rk4_point(x, K[s - 1], NODES[s] * h, xs, 2 * n)
                 p = xs
             q, v = p[:n], p[n:]
-            fk(model, q, z)
-            jacobian(model, q, J)
+            kinematics(model, q, z, J)
             for c in range(m):
                 acc = 0.0
                 for j in range(n):
                     acc += J[c, j] * v[j]
                 zdot[c] = acc
-            agent_force(kind, agent, ti + NODES[s] * h, z, zdot, f)
+            agent_force(kind, agent, ti + NODES[s] * h, z, zdot, f, m)
             for j in range(n):
                 acc = 0.0
                 for c in range(m):
@@ -61,11 +60,11 @@ def plant_step(model, x, tau, t, dt, sign, kind, agent, theta, substeps, work):
             for j in range(n):
                 K[s, j] = v[j]
             forward_dynamics(model, q, v, tau_f, theta, K[s, n:])
-        rk4_combine(x, K, h)
+        rk4_combine(x, K, h, 2 * n)
 
 
 def python_agent_force(kind: int, agent: Agent, t: float, z: Vector, zdot: Vector,
-                       out: Vector) -> None:
+                       out: Vector, m: int) -> None:
     """`interaction.forces.agent_force` for an agent of the caller's own, which has a Python
     ``force`` and no kernel (``kind``): bound in `plant_step`'s Python twin."""
     out[:] = agent.force(t, z.copy(), zdot.copy())
@@ -112,7 +111,7 @@ class RobotPlant:
             step, params = driver_for(plant_step, self.model), self.agent.params
         step(self.model.params, x, np.ascontiguousarray(tau, dtype=float), float(t), float(dt),
              float(self.force_sign), kind, params, np.ascontiguousarray(self.theta, dtype=float),
-             int(self.substeps), plant_work(n, m))
+             int(self.substeps), plant_work(n, m), n, m)
         return JointState(x[:n], x[n:])
 
 

@@ -28,10 +28,9 @@ from .._types import Vector
 
 
 @njit(inline="always")
-def sense(q, normals, uniforms, sigma, dropout, p_out, out_scale, resolution, faulty, out):
+def sense(q, normals, uniforms, sigma, dropout, p_out, out_scale, resolution, faulty, out, n):
     """One sample of ``q`` into ``out`` (module docstring); ``normals`` (n,) standard normals
     (read only if ``σ > 0``), ``uniforms`` (n + 1,) (read only if ``faulty``)."""
-    n = q.size
     for i in range(n):
         yi = q[i] + sigma * normals[i] if sigma > 0.0 else q[i]
         if faulty and uniforms[1 + i] < p_out:
@@ -86,7 +85,8 @@ class PositionSensor:
         normals, uniforms = self.draws(q.size, rng, fault_rng)
         out = np.empty(q.size)
         sense(np.ascontiguousarray(q, dtype=float), normals, uniforms, self.sigma, self.dropout,
-              self.outlier_probability, self.outlier_scale, self.resolution, self.faulty, out)
+              self.outlier_probability, self.outlier_scale, self.resolution, self.faulty, out,
+              q.size)
         return out
 
 

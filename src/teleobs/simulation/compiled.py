@@ -17,14 +17,14 @@ import numpy as np
 
 from .._jit import njit
 from .._linalg import all_finite
-from ..controllers.master_force import master_torque
-from ..controllers.slave_position import slave_torque
+from ..controllers.master_force import master_torque, master_work
+from ..controllers.slave_position import slave_torque, slave_work
 from ..interaction.forces import agent_force
-from ..model.planar2r_kernels import fk, force_accel, jacobian
-from ..observers.eaob_kernels import eaob_step
+from ..model.planar2r_kernels import N_TASK, N_THETA, NQ, force_accel, kinematics
+from ..observers.eaob_kernels import eaob_step, eaob_work
 from ..observers.ekf_kernels import covariance_ok, track_eigenvalues
-from ..observers.nicosia import nicosia_estimate, nicosia_step
-from ..plant.robot import plant_step
+from ..observers.nicosia import nicosia_estimate, nicosia_step, nicosia_work
+from ..plant.robot import plant_step, plant_work
 from ..plant.sensors import sense
 from ..record import INDEX
 from .health import (
@@ -44,7 +44,7 @@ STOP_EVERY = 1024
 
 #: everything constant in a run, per side ``[master, slave]`` where it differs
 Params = namedtuple("Params", [
-    "dt", "geo", "n", "m", "off", "theta", "q0", "v0", "agent_kind", "agent",
+    "dt", "geo", "off", "theta", "q0", "v0", "agent_kind", "agent",
     "plant_substeps", "sensor", "faulty", "observer", "disc", "obs_substeps", "theta0",
     "Q", "R_d", "R_inv", "P0", "f0", "gate", "K1", "K2", "sing_threshold", "damping",
     "K_mc", "K_mic", "K_md", "K_mp", "K_sd", "K_sp", "q_ref", "limits", "positive_theta",
@@ -70,16 +70,15 @@ def _put(row, off, i, value):
 
 
 @njit(inline="always")
-def _true_force(geo, kind, agent, t, q, v, z, J, zdot, f):
+def _true_force(geo, kind, agent, t, q, v, z, J, zdot, f, n, m):
     """An agent's force on the arm at ``(q, v)`` (as `RobotPlant.external_force`)."""
-    fk(geo, q, z)
-    jacobian(geo, q, J)
-    for c in range(z.size):
+    kinematics(geo, q, z, J)
+    for c in range(m):
         acc = 0.0
-        for j in range(q.size):
+        for j in range(n):
             acc += J[c, j] * v[j]
         zdot[c] = acc
-    agent_force(kind, agent, t, z, zdot, f)
+    agent_force(kind, agent, t, z, zdot, f, m)
 
 
 @njit(nogil=True)
@@ -95,8 +94,10 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
     eigenvalue of the EAOB's ``P`` and the largest condition number seen (every `EIG_EVERY`
     samples). ``pr``: `Params`; ``draws``: `Draws`.
     """
-    geo, n, m, off, dt = pr.geo, pr.n, pr.m, pr.off, pr.dt
-    nx = 2 * n + m + pr.theta0.size
+    # the closed-form arm's sizes as constants: the kernels' loops get known trip counts
+    n, m, p = NQ, N_TASK, N_THETA
+    nx = 2 * n + m + p
+    geo, off, dt = pr.geo, pr.off, pr.dt
     lim = pr.limits
     sigma, dropout, p_out, out_scale, resolution = (pr.sensor[0], pr.sensor[1], pr.sensor[2],
                                                     pr.sensor[3], pr.sensor[4])
@@ -124,17 +125,10 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
     ev = np.empty((2, n))
     ea = np.empty((2, n))
     ef = np.empty((2, m))
-    eth = np.empty((2, pr.theta0.size))
-    # the drivers' scratch (as `eaob_work`, `nicosia_work`, `master_work`, `slave_work`,
-    # `plant_work`)
-    ework = (np.empty((4, nx)), np.empty((4, nx, nx)), np.empty(nx), np.empty((nx, nx)),
-             np.empty(n), np.empty((n, nx)), np.empty((nx, nx)), np.empty((nx, n)),
-             np.empty((n, n)), np.empty(n), np.zeros((nx, nx)))
-    nwork = (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(n), np.empty(n), np.empty((m, n)))
-    mwork = (np.empty((m, n)), np.empty(m), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
-    swork = (np.empty((m, n)), np.empty(n), np.empty(n), np.empty(n))
-    pwork = (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(m), np.empty(m), np.empty((m, n)),
-             np.empty(m), np.empty(n))
+    eth = np.empty((2, p))
+    # the drivers' scratch
+    ework, nwork = eaob_work(n, nx), nicosia_work(n, m)
+    mwork, swork, pwork = master_work(n, m), slave_work(n, m), plant_work(n, m)
     z, zdot, J, f = np.empty(m), np.empty(m), np.empty((m, n)), np.empty(m)
     L = np.zeros((nx, nx))
     t_obs = 0.0
@@ -147,14 +141,14 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
         for s in range(2):
             sense(xa[s, :n], draws.noise[min(k, draws.noise.shape[0] - 1), s],
                   draws.faults[min(k, draws.faults.shape[0] - 1), s], sigma, dropout, p_out,
-                  out_scale, resolution, pr.faulty, y[s])
-            if all_finite(y[s]):
+                  out_scale, resolution, pr.faulty, y[s], n)
+            if all_finite(y[s], n):
                 y_held[s] = y[s]
         # 2 estimate
         h_obs = t - t_obs
         for s in range(2):
             if pr.observer == EAOB:
-                used[s] = eaob_step(geo, X[s], P[s], h_obs, tau[s], y[s], signs[s], n, m,
+                used[s] = eaob_step(geo, X[s], P[s], h_obs, tau[s], y[s], signs[s], n, nx,
                                     pr.Q[s], pr.R_d[s], pr.R_inv[s], pr.disc, pr.obs_substeps,
                                     pr.gate, ework)
                 eq[s], ev[s] = X[s, :n], X[s, n:2 * n]
@@ -162,19 +156,19 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
                 force_accel(geo, eq[s], ev[s], tau[s], ef[s], eth[s], signs[s], ea[s])
             else:
                 # a missing sample: the last one that arrived, held
-                used[s] = 0.0 if all_finite(y[s]) else 1.0
+                used[s] = 0.0 if all_finite(y[s], n) else 1.0
                 nicosia_step(geo, NX[s], h_obs, tau[s], y_held[s], pr.K1[s], pr.K2[s],
-                             pr.theta0, pr.obs_substeps, nwork)
+                             pr.theta0, pr.obs_substeps, nwork, n)
                 nicosia_estimate(geo, NX[s], tau[s], y_held[s], pr.K2[s], pr.theta0, signs[s],
-                                 pr.sing_threshold, pr.damping, nwork, ef[s], ea[s])
+                                 pr.sing_threshold, pr.damping, nwork, ef[s], ea[s], n, m)
                 eq[s], ev[s], eth[s] = NX[s, :n], NX[s, n:], pr.theta0
         t_obs = t
         # 3 communicate: the ideal channel delivers the estimates as they are
         # 4 control
         master_torque(geo, eq[0], ev[0], ef[0], ef[1], eth[0], integral, pr.K_mc, pr.K_mic,
-                      pr.K_md, pr.K_mp, dt, pr.q_ref, mwork, tau[0])
+                      pr.K_md, pr.K_mp, dt, pr.q_ref, mwork, tau[0], n, m)
         slave_torque(geo, eq[1], ev[1], ef[1], eth[1], eq[0], ev[0], ea[0], pr.K_sd, pr.K_sp,
-                     swork, tau[1])
+                     swork, tau[1], n, m)
         # 6 record (before 5 moves the arms on)
         row = rec[k]
         row[off[_T]] = t
@@ -190,7 +184,7 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
         _put(row, off, _VSH, ev[1])
         for s in range(2):
             _true_force(geo, pr.agent_kind[s], pr.agent[s], t, xa[s, :n], xa[s, n:], z, J, zdot,
-                        f)
+                        f, n, m)
             _put(row, off, _ZM if s == 0 else _ZS, z)
             _put(row, off, _FH if s == 0 else _FE, f)
         _put(row, off, _FHH, ef[0])
@@ -209,14 +203,14 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
             return k, DIV_INNOVATION, side, failed[side]
         if pr.observer == EAOB:
             for s in range(2):
-                if not covariance_ok(P[s], L):
+                if not covariance_ok(P[s], L, nx):
                     return k, DIV_COVARIANCE, s, 0.0
                 if k % EIG_EVERY == 0:
                     track_eigenvalues(P[s], cov[s])
         # 5 actuate: torques held over [t, t + dt)
         for s in range(2):
             plant_step(geo, xa[s], tau[s], t, dt, signs[s], pr.agent_kind[s], pr.agent[s],
-                       pr.theta[s], pr.plant_substeps, pwork)
+                       pr.theta[s], pr.plant_substeps, pwork, n, m)
     return n_steps, OK, 0, 0.0
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from .._jit import NUMBA_ERROR
 from .._types import as_matrix
+from ..model.planar2r_kernels import N_TASK, N_THETA, NQ
 from ..observers import DISCRETISATIONS, gate_threshold
 from ..record import Layout
 from ..scenarios import Scenario
@@ -130,7 +131,7 @@ class ReferenceEngine:
                         P = getattr(obs, "P", None)
                         if P is None:
                             continue
-                        if not covariance_ok(P, np.zeros_like(P)):
+                        if not covariance_ok(P, np.zeros_like(P), P.shape[0]):
                             code, side = DIV_COVARIANCE, s
                             break
                         if k % EIG_EVERY == 0:
@@ -187,8 +188,8 @@ class CompiledEngine:
 
         r, e, nc = sc.robot, sc.eaob, sc.nicosia
         gm, gs = sc.controller.master, sc.controller.slave
-        n, m, p = 2, 2, 2
-        layout = Layout(n, m, p)
+        n = NQ
+        layout = Layout(NQ, N_TASK, N_THETA)
         agents = (build_operator(sc), build_environment(sc))
         width = max(a.params.size for a in agents)
         agent = np.zeros((2, width))
@@ -199,7 +200,7 @@ class CompiledEngine:
         disc = e.discretisation
         lim = sc.limits
         pr = Params(
-            dt=float(sc.dt), geo=np.array([*r.link_lengths, *r.gravity], dtype=float), n=n, m=m,
+            dt=float(sc.dt), geo=np.array([*r.link_lengths, *r.gravity], dtype=float),
             off=layout.offsets,
             theta=np.stack([true_theta(sc, "master"), true_theta(sc, "slave")]),
             q0=np.array(r.q0, dtype=float), v0=np.array(r.v0, dtype=float),
