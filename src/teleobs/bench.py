@@ -3,8 +3,8 @@
 Every figure is a median over repetitions after a warm-up; nothing here is asserted, the
 numbers are reported. The 8-state model is the EAOB of ``paper/both`` (slave side).
 
-- ``eaob_step_us``: one EAOB predict+correct, the compiled driver of both engines
-  (`observers.eaob_kernels.eaob_step` on the closed-form arm) called from Python,
+- ``eaob_step_us``: one EAOB predict+correct, the compiled driver of both engines on the
+  closed-form arm (`observers.eaob_kernels.eaob_step_closed_form`) called from Python,
   continuous–discrete form as in the presets.
 - ``filterpy_ekf_step_us``: filterpy's ``ExtendedKalmanFilter`` doing that step with the same
   model (the readable drift integrated by RK4 for the mean, its exact Jacobian for
@@ -34,7 +34,7 @@ import numpy as np
 
 from ._files import OutputFile
 from ._types import as_matrix
-from .observers.eaob_kernels import CD_EKF, eaob_step, eaob_work
+from .observers.eaob_kernels import CD_EKF, eaob_step_closed_form
 from .scenarios import load_scenario
 from .simulation import simulate
 from .simulation.build import build_model, build_observer
@@ -50,12 +50,12 @@ def _eaob_call(sc: Any) -> Any:
     x = np.array([0.6, 0.3, 0.1, -0.1, 1.9, 2.0, 1.2, 2.4])
     P = as_matrix(e.P0)
     tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
-    R_d, R_inv, work = R / sc.dt, np.linalg.inv(R), eaob_work(2, 8)
+    R_d, R_inv = R / sc.dt, np.linalg.inv(R)
     dt, sub = sc.dt, sc.eaob.substeps
 
     def call() -> int:
-        return eaob_step(geo, x, P, dt, tau, y, -1.0, 2, 8, Q, R_d, R_inv, CD_EKF, sub, np.inf,
-                         work)
+        return eaob_step_closed_form(geo, x, P, dt, tau, y, -1.0, Q, R_d, R_inv, CD_EKF, sub,
+                                     np.inf)
 
     call()  # compile, or load from the cache
     return call

@@ -59,7 +59,7 @@ from scipy.special import chdtri
 from .._types import Matrix, Vector, as_matrix
 from ..model import ManipulatorModel, driver_for
 from .base import USED, ForceEstimate, Measurement
-from .eaob_kernels import eaob_step, eaob_work
+from .eaob_kernels import eaob_step, eaob_step_closed_form, eaob_work
 
 DISCRETISATIONS = ("kalman-bucy", "cd-ekf", "discrete")  # codes of `eaob_kernels`
 
@@ -123,7 +123,8 @@ class ExtendedActiveObserver:
         # the sampled measurement covariance: R read as an intensity unless "discrete"
         self.R_d = settings.R if settings.discretisation == "discrete" else settings.R / settings.dt
         self._Q = np.ascontiguousarray(settings.Q, dtype=float)
-        self._step = driver_for(eaob_step, model)
+        self._closed_form = model.kernels is None
+        self._step = eaob_step_closed_form if self._closed_form else driver_for(eaob_step, model)
 
     @classmethod
     def from_scenario(cls, sc: Any, model: ManipulatorModel, side: str,
@@ -158,8 +159,13 @@ class ExtendedActiveObserver:
         return fx, F
 
     def drift(self, x: Vector, tau: Vector) -> Vector:
-        """``f(x, T)`` of (17a)."""
-        return self.drift_and_jacobian(x, tau)[0]
+        """``f(x, T)`` of (17a) by the model's forward dynamics (no derivatives)."""
+        n = self.n
+        q, v, f, theta = self.split(x)
+        fx = np.zeros(self.nx)
+        fx[:n] = v
+        fx[n:2 * n] = self.model.force_forward_dynamics(q, v, tau, f, theta, self.force_sign)
+        return fx
 
     def init(self, q0: Vector, v0: Vector, t0: float = 0.0) -> EaobState:
         """Prior at ``t0``: ``x̂ = [q0, v0, f0, θ0]``, ``P = P0``."""
@@ -177,10 +183,12 @@ class ExtendedActiveObserver:
         P = np.array(state.P, dtype=float)
         tau = np.ascontiguousarray(meas.tau, dtype=float)
         y = np.ascontiguousarray(meas.q, dtype=float)
-        sample = self._step(self.model.params, x, P, float(meas.t - state.t), tau, y,
-                            self.force_sign, self.n, self.nx, self._Q, self.R_d, self.R_inv,
-                            self.code, int(st.substeps), float(st.gate),
-                            eaob_work(self.n, self.nx))
+        args = (self.model.params, x, P, float(meas.t - state.t), tau, y, self.force_sign)
+        tail = (self._Q, self.R_d, self.R_inv, self.code, int(st.substeps), float(st.gate))
+        if self._closed_form:
+            sample = self._step(*args, *tail)
+        else:
+            sample = self._step(*args, self.n, self.nx, *tail, eaob_work(self.n, self.nx))
         return EaobState(meas.t, x, P), self.estimate(x, tau, int(sample))
 
     def estimate(self, x: Vector, tau: Vector, sample: int = USED) -> ForceEstimate:

@@ -15,7 +15,7 @@ import numpy as np
 
 from .._jit import njit
 from .._linalg import all_finite, symmetrise
-from ..model.planar2r_kernels import force_rows
+from ..model.planar2r_kernels import N_TASK, N_THETA, NQ, force_rows
 from ..plant.integrators import NODES, rk4_combine, rk4_point
 from .ekf_kernels import cov_derivative, joseph_correct, nis
 
@@ -83,5 +83,17 @@ def eaob_step(model, x, P, dt, tau, y, sign, n, nx, Q, R_d, Rinv, disc, substeps
     return sample
 
 
+_NX = 2 * NQ + N_TASK + N_THETA
+
+
+@njit
+def eaob_step_closed_form(geo, x, P, dt, tau, y, sign, Q, R_d, Rinv, disc, substeps, gate):
+    """`eaob_step` on the closed-form arm with its sizes as constants and its own scratch: the
+    call a Python caller makes for the paper's arm (the readable observer, `teleobs bench`);
+    numba unboxes 13 arguments instead of 16 and a tuple of 11 arrays."""
+    return eaob_step(geo, x, P, dt, tau, y, sign, NQ, _NX, Q, R_d, Rinv, disc, substeps, gate,
+                     eaob_work(NQ, _NX))
+
+
 __all__ = ["CD_EKF", "DISCRETE", "KALMAN_BUCY", "MISSING", "REJECTED", "USED", "eaob_step",
-           "eaob_work"]
+           "eaob_step_closed_form", "eaob_work"]

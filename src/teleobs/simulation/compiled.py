@@ -26,7 +26,7 @@ from ..observers.ekf_kernels import covariance_ok, track_eigenvalues
 from ..observers.nicosia import nicosia_estimate, nicosia_step, nicosia_work
 from ..plant.robot import plant_step, plant_work
 from ..plant.sensors import sense
-from ..record import INDEX
+from ..record import INDEX, Layout
 from .health import (
     DIV_COVARIANCE,
     DIV_INNOVATION,
@@ -41,10 +41,13 @@ from .health import (
 EAOB, NICOSIA = 0, 1
 #: samples between two looks at the stop request (a sample is a few µs: ~5 ms)
 STOP_EVERY = 1024
+#: the record's layout for the closed-form arm (a global: numba compiles it in as constants)
+LAYOUT = Layout(NQ, N_TASK, N_THETA)
+OFFSETS = LAYOUT.offsets
 
 #: everything constant in a run, per side ``[master, slave]`` where it differs
 Params = namedtuple("Params", [
-    "dt", "geo", "off", "theta", "q0", "v0", "agent_kind", "agent",
+    "dt", "geo", "theta", "q0", "v0", "agent_kind", "agent",
     "plant_substeps", "sensor", "faulty", "observer", "disc", "obs_substeps", "theta0",
     "Q", "R_d", "R_inv", "P0", "f0", "gate", "K1", "K2", "sing_threshold", "damping",
     "K_mc", "K_mic", "K_md", "K_mp", "K_sd", "K_sp", "q_ref", "limits", "positive_theta",
@@ -97,7 +100,7 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
     # the closed-form arm's sizes as constants: the kernels' loops get known trip counts
     n, m, p = NQ, N_TASK, N_THETA
     nx = 2 * n + m + p
-    geo, off, dt = pr.geo, pr.off, pr.dt
+    geo, off, dt = pr.geo, OFFSETS, pr.dt
     lim = pr.limits
     sigma, dropout, p_out, out_scale, resolution = (pr.sensor[0], pr.sensor[1], pr.sensor[2],
                                                     pr.sensor[3], pr.sensor[4])

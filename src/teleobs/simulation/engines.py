@@ -25,7 +25,7 @@ import numpy as np
 
 from .._jit import NUMBA_ERROR
 from .._types import as_matrix
-from ..model.planar2r_kernels import N_TASK, N_THETA, NQ
+from ..model.planar2r_kernels import NQ
 from ..observers import DISCRETISATIONS, gate_threshold
 from ..record import Layout
 from ..scenarios import Scenario
@@ -188,8 +188,9 @@ class CompiledEngine:
 
         r, e, nc = sc.robot, sc.eaob, sc.nicosia
         gm, gs = sc.controller.master, sc.controller.slave
+        from .compiled import LAYOUT as layout
+
         n = NQ
-        layout = Layout(NQ, N_TASK, N_THETA)
         agents = (build_operator(sc), build_environment(sc))
         width = max(a.params.size for a in agents)
         agent = np.zeros((2, width))
@@ -201,7 +202,6 @@ class CompiledEngine:
         lim = sc.limits
         pr = Params(
             dt=float(sc.dt), geo=np.array([*r.link_lengths, *r.gravity], dtype=float),
-            off=layout.offsets,
             theta=np.stack([true_theta(sc, "master"), true_theta(sc, "slave")]),
             q0=np.array(r.q0, dtype=float), v0=np.array(r.v0, dtype=float),
             agent_kind=np.array([a.kind for a in agents], dtype=np.int64), agent=agent,
