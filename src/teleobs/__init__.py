@@ -41,7 +41,8 @@ if TYPE_CHECKING:
         override,
         preset_ids,
     )
-    from .simulation import Trajectory, build, simulate
+    from .simulation import Trajectory, simulate
+    from .simulation.build import build
 
 
 def __getattr__(name: str) -> Any:

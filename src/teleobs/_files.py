@@ -19,6 +19,7 @@ import ctypes
 import errno
 import io
 import json
+import math
 import os
 import re
 import shutil
@@ -638,6 +639,50 @@ def to_csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
+def human_bytes(n: float) -> str:
+    """``n`` bytes for a message: ``1 MiB``, ``16 MiB``, ``3.4 GB``."""
+    if not math.isfinite(n):
+        return "unbounded bytes"
+    if n >= 1 << 20 and n % (1 << 20) == 0 and n < 1 << 30:
+        return f"{int(n) >> 20} MiB"
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            x = n / size
+            return f"{x:.0f} {unit}" if 10 <= x < 1e4 else f"{x:.2g} {unit}"
+    return f"{n:.0f} bytes"
+
+
+def read_bounded(path: str | Path, limit: int) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them, read without ever
+    holding more than ``limit + 1``; a FIFO or device is refused without blocking. Raises
+    ``OSError``, or ``ValueError`` with the reason (not a regular file, too large)."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise ValueError(f"not a regular file ({_file_kind(mode)})")
+        chunks, size = [], 0
+        while size <= limit:
+            chunk = os.read(fd, min(1 << 16, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    finally:
+        os.close(fd)
+    if size > limit:
+        raise ValueError(f"larger than the {human_bytes(limit)} limit")
+    return b"".join(chunks)
+
+
+def _file_kind(mode: int) -> str:
+    kinds = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"),
+             (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+             (stat.S_ISSOCK, "a socket"))
+    return next((name for test, name in kinds if test(mode)), "not a file")
+
+
 __all__ = ["MARKER", "Interrupted", "Output", "OutputError", "OutputFile", "StdoutError",
-           "atomic_dir", "check_path", "clean_stale", "guarded_stdout", "prepare_output",
-           "read_marker", "silence_stdout", "to_csv", "write_atomically", "write_marker"]
+           "atomic_dir", "check_path", "clean_stale", "guarded_stdout", "human_bytes",
+           "prepare_output", "read_bounded", "read_marker", "silence_stdout", "to_csv",
+           "write_atomically", "write_marker"]

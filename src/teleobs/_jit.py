@@ -17,6 +17,7 @@ import types
 from collections.abc import Callable
 from typing import Any
 
+_numba: Any
 try:
     import numba as _numba
 

@@ -34,6 +34,7 @@ import numpy as np
 
 from ._files import OutputFile
 from ._types import as_matrix
+from .observers import ExtendedActiveObserver
 from .observers.eaob_kernels import CD_EKF, eaob_step_closed_form
 from .scenarios import load_scenario
 from .simulation import simulate
@@ -85,6 +86,7 @@ def bench_filterpy(sc: Any, calls: int, batches: int) -> float | None:
     from .plant.integrators import integrate
 
     obs = build_observer(sc, build_model(sc), "slave")
+    assert isinstance(obs, ExtendedActiveObserver)
     dt, tau = sc.dt, np.array([1.0, -0.5])
     e = sc.eaob.slave
     kf = ExtendedKalmanFilter(dim_x=8, dim_z=2)

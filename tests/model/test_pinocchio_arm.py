@@ -152,3 +152,38 @@ def test_payload_mass_enters_linearly(robot, rng):
     M = robot.mass_matrix(q, np.array([1.5]))
     np.testing.assert_allclose(M, M.T, atol=1e-12)
     assert np.linalg.eigvalsh(M)[0] > 0
+
+
+def test_each_user_has_its_own_model_and_data():
+    """Model separate from Data: every component of a built teleoperator holds its own
+    instance of the arm (its own Pinocchio model for its θ and its own data); the phantom
+    models, which never change, are shared."""
+    from teleobs.scenarios import load_scenario
+    from teleobs.simulation import build
+
+    system = build(load_scenario("panda/payload"))
+    users = [system.plant_m.model, system.plant_s.model, system.observer_m.model,
+             system.observer_s.model, system.controller_m.model, system.controller_s.model]
+    assert len({id(u) for u in users}) == len(users)
+    assert len({id(u.model) for u in users}) == len(users)
+    assert len({id(u.data) for u in users}) == len(users)
+    phantoms = {id(u._phantoms[0][0]) for u in users}
+    assert len(phantoms) == 1 and len({id(u._phantoms[0][1]) for u in users}) == len(users)
+
+
+def test_instances_keep_their_own_theta(rng):
+    """The θ of one user never leaks into another's inertias: an instance at θ = 3 kg leaves
+    another's model as it was (by value, not just by the cache key)."""
+    import pinocchio as pin
+
+    model, frame = load_robot("panda")
+    B, pi0 = payload_parameters(model, frame, (0.0, 0.0, 0.05))
+    arm = PinocchioArm(model, frame, (0, 1, 2), B, pi0, (0.0, 0.0, -9.81))
+    one, two = arm.instance(), arm.instance()
+    q, v, tau = rng.uniform(-1, 1, 7), rng.uniform(-1, 1, 7), rng.normal(0, 1, 7)
+    a_one = one.forward_dynamics(q, v, tau, np.array([0.5]))
+    two.forward_dynamics(q, v, tau, np.array([3.0]))
+    # one's Pinocchio model still holds θ = 0.5: ABA on it directly agrees
+    np.testing.assert_array_equal(pin.aba(one.model, one.data, q, v, tau), a_one)
+    assert not np.allclose(pin.aba(one.model, one.data, q, v, tau),
+                           pin.aba(two.model, two.data, q, v, tau))

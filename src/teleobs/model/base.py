@@ -51,14 +51,19 @@ class ForceDynamicsDerivatives:
 class ManipulatorModel(Protocol):
     """Rigid-body model of one serial arm: ``M(q,θ) a + C(q,v,θ) v + g(q,θ) = τ``."""
 
-    #: the first argument of the model's kernels (`planar2r_kernels`: ``[l1, l2, gx, gy]``;
-    #: a Pinocchio arm: the arm itself)
-    params: Any
+    @property
+    def params(self) -> Any:
+        """The first argument of the model's kernels (`planar2r_kernels`: ``[l1, l2, gx, gy]``;
+        a Pinocchio arm: the arm itself)."""
+        ...
 
-    #: None when the drivers may call the compiled closed-form kernels on ``params``; else the
-    #: functions of the drivers' model interface (``fk``, ``jacobian``, ``forward_dynamics``,
-    #: ``inverse_dynamics``, ``force_accel``, ``force_rows``) to bind in their Python twins
-    kernels: Mapping[str, Any] | None
+    @property
+    def kernels(self) -> Mapping[str, Any] | None:
+        """None when the drivers may call the compiled closed-form kernels on ``params``; else
+        the functions of the drivers' model interface (``fk``, ``jacobian``, ``kinematics``,
+        ``forward_dynamics``, ``inverse_dynamics``, ``force_accel``, ``force_rows``) to bind in
+        their Python twins."""
+        ...
 
     def instance(self) -> ManipulatorModel:
         """A model for one user (a plant, an observer, a controller): same description, its

@@ -28,8 +28,11 @@ mutable state. The drivers of the components reach an arm through `KERNELS`.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .._types import Matrix, Vector
 from .arm_kernels import acceleration_rows, applied_torque
@@ -56,7 +59,7 @@ class PinocchioArm:
     """
 
     def __init__(self, model: pin.Model, tool_frame: str, axes: tuple[int, ...], B: Matrix,
-                 pi0: Vector, gravity: Vector):
+                 pi0: Vector, gravity: ArrayLike):
         self.model = model.copy()
         names = [j.shortname() for j in self.model.joints][1:]
         if any(n not in _REVOLUTE for n in names):
@@ -87,7 +90,10 @@ class PinocchioArm:
         # fw = S f: the task force in world axes
         self._S = np.eye(3)[:, list(self.axes)]
 
-    kernels: dict | None = None  # `KERNELS`, set below
+    @property
+    def kernels(self) -> dict[str, Any]:
+        """The functions of the drivers' model interface for this arm (`KERNELS`)."""
+        return KERNELS
     # -- sizes -------------------------------------------------------------------------------
 
     @property
@@ -292,7 +298,6 @@ KERNELS = {"fk": _fk, "jacobian": _jacobian, "kinematics": _kinematics,
            "forward_dynamics": _forward_dynamics,
            "inverse_dynamics": _inverse_dynamics, "force_accel": _force_accel,
            "force_rows": _force_rows}
-PinocchioArm.kernels = KERNELS
 
 
 def _phantoms(model: pin.Model, B: Matrix) -> list[tuple[pin.Model, pin.Data]] | None:
@@ -322,13 +327,13 @@ def link_parameters(model: pin.Model) -> Vector:
                            for j in range(1, model.njoints)])
 
 
-def point_mass_parameters(lever: Vector) -> Vector:
+def point_mass_parameters(lever: ArrayLike) -> Vector:
     """Standard parameters of a unit point mass at ``lever`` (m) in its link's joint frame."""
     return pin.Inertia(1.0, np.asarray(lever, float), np.zeros((3, 3))).toDynamicParameters()
 
 
 def payload_parameters(model: pin.Model, tool_frame: str,
-                       offset: Vector = (0.0, 0.0, 0.0)) -> tuple[Matrix, Vector]:
+                       offset: ArrayLike = (0.0, 0.0, 0.0)) -> tuple[Matrix, Vector]:
     """``(B, π0)`` for θ = [payload mass] (kg): a point mass at ``offset`` (m) in the tool
     frame, carried by the tool frame's joint; the links as the URDF says."""
     frame = model.frames[model.getFrameId(tool_frame)]

@@ -42,16 +42,22 @@ class Planar2R:
 
     link_lengths: tuple[float, float] = (1.0, 1.0)
     gravity_vector: tuple[float, float] = (0.0, 0.0)
-    #: ``[l1, l2, gx, gy]``: the first argument of every kernel of `planar2r_kernels`
-    params: Vector = field(init=False, repr=False, compare=False)
+    _params: Vector = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         geo = np.array([*self.link_lengths, *self.gravity_vector], dtype=float)
         geo.flags.writeable = False
-        object.__setattr__(self, "params", geo)
+        object.__setattr__(self, "_params", geo)
 
-    #: the drivers call `planar2r_kernels` directly (compiled); a Pinocchio arm names its own
-    kernels = None
+    @property
+    def params(self) -> Vector:
+        """``[l1, l2, gx, gy]``: the first argument of every kernel of `planar2r_kernels`."""
+        return self._params
+
+    @property
+    def kernels(self) -> None:
+        """None: the drivers call `planar2r_kernels` directly (compiled)."""
+        return None
 
     @property
     def nq(self) -> int:

@@ -21,6 +21,7 @@ from typing import IO
 import numpy as np
 import pinocchio as pin
 
+from .._files import read_bounded  # one bounded reader for every user file
 from .registry import SHIPPED as ROBOTS  # name -> (file, tool frame, joints locked at 0)
 
 #: a URDF file is read up to this size (the shipped Panda's is 20 kB)
@@ -57,7 +58,6 @@ def load_urdf(path: str | Path, locked: tuple[str, ...] = ()) -> pin.Model:
     than `MAX_URDF_BYTES`, not UTF-8, with more than `MAX_URDF_JOINT_ELEMENTS` joint elements
     or that Pinocchio refuses (its first error line), and ``OSError`` when it cannot be read.
     """
-    from ..scenarios.io import read_bounded  # one bounded reader for every user file
 
     try:
         text = read_bounded(path, MAX_URDF_BYTES).decode("utf-8")

@@ -5,6 +5,8 @@
 module, its entry here and, for the compiled engine, its kernel call in `simulation.compiled`.
 """
 
+from typing import Any
+
 from .base import ForceEstimate, ForceObserver, Measurement
 from .checks import check_observer
 from .eaob import (
@@ -16,7 +18,7 @@ from .eaob import (
 )
 from .nicosia import NicosiaObserver, NicosiaSettings, NicosiaState, damped_inverse_transpose
 
-OBSERVERS = {"eaob": ExtendedActiveObserver, "nicosia": NicosiaObserver}
+OBSERVERS: dict[str, Any] = {"eaob": ExtendedActiveObserver, "nicosia": NicosiaObserver}
 
 __all__ = [
     "DISCRETISATIONS", "OBSERVERS", "EaobSettings", "EaobState", "ExtendedActiveObserver",

@@ -11,6 +11,7 @@ at ``t + dt``. The integration is one driver, `plant_step`, which the compiled l
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -104,6 +105,7 @@ class RobotPlant:
         n, m = self.model.nq, self.model.n_task
         x = np.concatenate((state.q, state.v)).astype(float)
         kind = getattr(self.agent, "kind", None)
+        params: Any
         if kind is None:  # an agent of the caller's own: Python only
             step = driver_for(plant_step, self.model, agent_force=python_agent_force)
             kind, params = -1, self.agent

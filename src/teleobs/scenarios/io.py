@@ -13,7 +13,6 @@ import json
 import math
 import os
 import re
-import stat
 import sys
 import tomllib
 import unicodedata
@@ -23,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from .._files import human_bytes as _bytes
+from .._files import read_bounded
 from ..record import Layout
 from .config import LimitsConfig, RobotConfig, Scenario, dimensions
 
@@ -121,49 +122,6 @@ def _scenario_path(ref: str | Path) -> Path:
             raise ScenarioError(f"scenario file {str(ref)!r} does not exist")
         return path
     return preset_path(str(ref))
-
-
-def read_bounded(path: str | Path, limit: int) -> bytes:
-    """The bytes of the regular file ``path``, at most ``limit`` of them, read without ever
-    holding more than ``limit + 1``; a FIFO or device is refused without blocking. Raises
-    ``OSError``, or ``ValueError`` with the reason (not a regular file, too large)."""
-    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    try:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            raise ValueError(f"not a regular file ({_file_kind(mode)})")
-        chunks, size = [], 0
-        while size <= limit:
-            chunk = os.read(fd, min(1 << 16, limit + 1 - size))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-    finally:
-        os.close(fd)
-    if size > limit:
-        raise ValueError(f"larger than the {_bytes(limit)} limit")
-    return b"".join(chunks)
-
-
-def _file_kind(mode: int) -> str:
-    kinds = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"),
-             (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-             (stat.S_ISSOCK, "a socket"))
-    return next((name for test, name in kinds if test(mode)), "not a file")
-
-
-def _bytes(n: float) -> str:
-    """``n`` bytes for a message: ``1 MiB``, ``16 MiB``, ``3.4 GB``."""
-    if not math.isfinite(n):
-        return "unbounded bytes"
-    if n >= 1 << 20 and n % (1 << 20) == 0 and n < 1 << 30:
-        return f"{int(n) >> 20} MiB"
-    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
-        if n >= size:
-            x = n / size
-            return f"{x:.0f} {unit}" if 10 <= x < 1e4 else f"{x:.2g} {unit}"
-    return f"{n:.0f} bytes"
 
 
 def _toml_value_error(exc: ValueError) -> str:
@@ -334,27 +292,19 @@ def estimate_run(sc: Scenario, samples: float | None = None) -> RunEstimate:
 
     Both engines hold the record (`record_width` floats a sample) and, at the end, the
     trajectory's copy of it; the compiled loop also holds its noise draws (2n a sample, with
-    sensor noise) and fault draws (2n + 2, with dropout or outliers).
+    sensor noise) and fault draws (2n + 2, with dropout or outliers), counted for every run
+    (an upper bound: the engine is chosen later).
     """
     n, m, p = len(sc.robot.q0), len(sc.operator.amplitude), len(sc.robot.theta)
     if samples is None:
         ratio = sc.duration / sc.dt
         samples = float(math.floor(ratio + 1e-9) + 1) if math.isfinite(ratio) else math.inf
     width = record_width(n, m, p)
-    floats = 2 * width
-    if _compiled(sc):
-        se = sc.sensor
-        floats += (2 * n if se.noise_variance > 0 else 0) + (
-            2 * n + 2 if se.dropout > 0 or se.outlier_probability > 0 else 0)
+    se = sc.sensor
+    floats = 2 * width + (2 * n if se.noise_variance > 0 else 0) + (
+        2 * n + 2 if se.dropout > 0 or se.outlier_probability > 0 else 0)
     return RunEstimate(samples, width, floats, BASE_BYTES + samples * floats * FLOAT_BYTES,
                        samples * width * FLOAT_BYTES)
-
-
-def _compiled(sc: Scenario) -> bool:
-    """Whether the compiled engine supports ``sc`` (`teleobs.simulation.engines`)."""
-    from ..simulation.engines import ENGINES  # at call time: simulation imports scenarios
-
-    return ENGINES["fast"].refuses(sc) is None
 
 
 def check_resources(sc: Scenario) -> None:

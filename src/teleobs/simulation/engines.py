@@ -19,7 +19,7 @@ import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -157,8 +157,8 @@ def _announce_compile() -> None:
 
     from . import compiled
 
-    cache = (Path(config.CACHE_DIR) if getattr(config, "CACHE_DIR", "")
-             else Path(compiled.__file__).parent / "__pycache__")
+    cache_dir = getattr(config, "CACHE_DIR", "")
+    cache = Path(cache_dir) if cache_dir else Path(compiled.__file__).parent / "__pycache__"
     if not any(cache.rglob("compiled.run-*.nbi")):
         print("teleobs: compiling the simulation engine (once; about a minute)...",
               file=sys.stderr, flush=True)
@@ -292,12 +292,26 @@ class CompiledEngine:
                        reason(code, side, value, rec[k], layout.offsets, sc.limits), covariance)
 
 
+class Engine(Protocol):
+    """What an engine offers: its name, whether it refuses a scenario (and why), and a run."""
+
+    name: str
+
+    def refuses(self, sc: Scenario) -> str | None:
+        """None if the engine runs ``sc``, else the reason it does not."""
+        ...
+
+    def run(self, sc: Scenario, system: TeleopSystem | None = None) -> Outcome:
+        """Run ``sc``."""
+        ...
+
+
 #: the engines, fastest first (``auto`` takes the first that supports a scenario)
-ENGINES = {"fast": CompiledEngine(), "reference": ReferenceEngine()}
+ENGINES: dict[str, Engine] = {"fast": CompiledEngine(), "reference": ReferenceEngine()}
 CHOICES = ("auto", *ENGINES)
 
 
-def choose(sc: Scenario, name: str = "auto", custom: bool = False) -> Any:
+def choose(sc: Scenario, name: str = "auto", custom: bool = False) -> Engine:
     """The engine ``name`` (``"auto"``: the fastest that supports ``sc``; ``custom``:
     components built by the caller, which only the reference engine takes)."""
     if name == "auto":

@@ -142,7 +142,7 @@ def step(system: TeleopSystem, state: TeleopState, rng: np.random.Generator,
     # 6 record (before 5 moves the arms on)
     held_m = y_m if np.all(np.isfinite(y_m)) else state.y_m
     held_s = y_s if np.all(np.isfinite(y_s)) else state.y_s
-    values = {
+    values: dict[str, Any] = {
         "t": t, "q_m": state.x_m.q, "v_m": state.x_m.v, "q_s": state.x_s.q, "v_s": state.x_s.v,
         "y_m": held_m, "y_s": held_s, "q_m_hat": est_m.q, "v_m_hat": est_m.v,
         "q_s_hat": est_s.q, "v_s_hat": est_s.v,

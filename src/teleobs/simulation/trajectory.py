@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -67,7 +68,8 @@ class Trajectory:
 
     def save(self, path: str | Path) -> None:
         """Write ``path`` (an ``.npz``): every signal plus the outcome as JSON metadata."""
-        np.savez_compressed(path, **self.signals, meta=np.array(json.dumps(self.meta())))
+        arrays: dict[str, Any] = {**self.signals, "meta": np.array(json.dumps(self.meta()))}
+        np.savez_compressed(path, **arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:

@@ -1,0 +1,133 @@
+"""Every registered implementation of every role passes its conformance check
+(`teleobs.conformance`; the observers' is in tests/observers/test_contract.py)."""
+
+import numpy as np
+import pytest
+
+from teleobs import conformance
+from teleobs.channel import CHANNELS, MasterToSlave, SlaveToMaster
+from teleobs.controllers import CONTROLLERS, MasterGains, SlaveGains
+from teleobs.interaction import ENVIRONMENTS, OPERATORS
+from teleobs.model.registry import BACKENDS, ROBOTS
+from teleobs.observers import ForceEstimate
+from teleobs.plant import RobotPlant
+from teleobs.scenarios import load_scenario
+from teleobs.simulation.build import build_model, true_theta
+
+#: one scenario per registered robot (and backend)
+ROBOT_CASES = {("planar2r", b): ("paper/nominal", {"model.backend": b}) for b in BACKENDS}
+ROBOT_CASES.update({("urdf", "panda"): ("panda/payload", {}), ("urdf", "ur5"): ("ur5/contact", {})})
+
+
+def test_every_robot_kind_has_a_case():
+    assert {kind for kind, _ in ROBOT_CASES} == set(ROBOTS)
+
+
+def _model(case):
+    pid, changes = ROBOT_CASES[case]
+    sc = load_scenario(pid, changes)
+    return sc, build_model(sc)
+
+
+@pytest.mark.parametrize("case", list(ROBOT_CASES), ids=["-".join(c) for c in ROBOT_CASES])
+def test_every_model_conforms(case):
+    sc, model = _model(case)
+    conformance.check_model(model, true_theta(sc, "slave") + 0.3)
+
+
+def _estimate(model, rng):
+    n, m, p = model.nq, model.n_task, model.n_theta
+    return ForceEstimate(q=rng.uniform(-1, 1, n), v=rng.uniform(-1, 1, n),
+                         a=rng.normal(0, 1, n), f=rng.normal(0, 1, m),
+                         theta=np.abs(rng.normal(1, 0.2, p)))
+
+
+def _controller(name, model, dt):
+    n = model.nq
+    if name == "master-force":
+        return CONTROLLERS[name](model.instance(), MasterGains(*(np.eye(n) * g for g in
+                                                                  (0.5, 1.4, 20.0, 100.0))), dt)
+    return CONTROLLERS[name](model.instance(), SlaveGains(np.eye(n) * 20.0, np.eye(n) * 100.0))
+
+
+@pytest.mark.parametrize("case", [("planar2r", "closed-form"), ("urdf", "panda")],
+                         ids=["planar2r", "panda"])
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_every_controller_conforms(name, case, rng):
+    sc, model = _model(case)
+    est = _estimate(model, rng)
+    n, m = model.nq, model.n_task
+    packet = (SlaveToMaster(rng.normal(0, 1, m)) if name == "master-force" else
+              MasterToSlave(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.normal(0, 1, n)))
+    conformance.check_controller(_controller(name, model, sc.dt), est, packet, sc.dt, n)
+
+
+@pytest.mark.parametrize("name", sorted(CHANNELS))
+def test_every_channel_conforms(name, rng):
+    packets = [SlaveToMaster(rng.normal(0, 1, 2)) for _ in range(30)]
+    conformance.check_channel(CHANNELS[name](), packets, 1e-3)
+
+
+AGENTS = {"filtered-step": lambda m: OPERATORS["filtered-step"](np.linspace(1.0, 2.0, m), 2.0),
+          "spring": lambda m: ENVIRONMENTS["spring"](5.0, np.ones(m)),
+          "wall": lambda m: ENVIRONMENTS["wall"](1000.0, np.zeros(m), np.eye(m)[0])}
+
+
+def test_every_agent_kind_has_a_case():
+    assert set(AGENTS) == set(OPERATORS) | set(ENVIRONMENTS)
+
+
+@pytest.mark.parametrize("m", [2, 3])
+@pytest.mark.parametrize("name", sorted(AGENTS))
+def test_every_agent_conforms(name, m):
+    conformance.check_agent(AGENTS[name](m), m)
+
+
+@pytest.mark.parametrize("agent", sorted(AGENTS))
+@pytest.mark.parametrize("case", [("planar2r", "closed-form"), ("planar2r", "pinocchio"),
+                                  ("urdf", "ur5")], ids=["planar2r", "planar2r-pin", "ur5"])
+def test_every_plant_conforms(case, agent):
+    sc, model = _model(case)
+    plant = RobotPlant(model.instance(), true_theta(sc, "slave"), AGENTS[agent](model.n_task),
+                       -1.0, sc.plant.substeps)
+    conformance.check_plant(plant, np.array(sc.robot.q0, dtype=float) + 0.1, sc.dt)
+
+
+class _Broken:
+    """A channel that invents a packet: the check must refuse it."""
+
+    def init(self):
+        return None
+
+    def step(self, state, t, packet):
+        return None, SlaveToMaster(np.zeros(2))
+
+
+def test_the_checks_can_fail(rng):
+    with pytest.raises(AssertionError, match="not sent"):
+        conformance.check_channel(_Broken(), [SlaveToMaster(np.ones(2))], 1e-3)
+
+    class Mutating:
+        kind, params = OPERATORS["filtered-step"].kind, np.array([2.0, 1.0, 1.0])
+
+        def force(self, t, z, zdot):
+            z += 1.0
+            return np.ones(2)
+
+    with pytest.raises(AssertionError):
+        conformance.check_agent(Mutating(), 2)
+    sc, model = _model(("planar2r", "closed-form"))
+
+    class Leaky:  # a controller whose torque depends on a hidden call counter
+        calls = 0
+
+        def init(self):
+            return None
+
+        def step(self, state, t, est, packet):
+            Leaky.calls += 1
+            return None, np.full(2, float(Leaky.calls))
+
+    with pytest.raises(AssertionError, match="differs"):
+        conformance.check_controller(Leaky(), _estimate(model, rng), SlaveToMaster(np.ones(2)),
+                                     1e-3, 2)
