@@ -44,17 +44,41 @@ def python_of(kernel: Any) -> Callable:
 _TWINS: dict[tuple[int, tuple[tuple[str, int], ...]], Callable] = {}
 
 
+def _callees(fn: Callable) -> dict[str, Any]:
+    """The kernels (compiled or not) a function calls by global name."""
+    out = {}
+    for name in fn.__code__.co_names:
+        obj = fn.__globals__.get(name)
+        if obj is not None and (hasattr(obj, "py_func") or isinstance(obj, types.FunctionType)):
+            out[name] = obj
+    return out
+
+
+def _uses(kernel: Any, names: set[str], seen: set[int]) -> bool:
+    """Whether ``kernel``, or a kernel it calls, calls one of ``names`` by global name."""
+    fn = python_of(kernel)
+    if id(fn) in seen or not isinstance(fn, types.FunctionType):
+        return False
+    seen.add(id(fn))
+    if names & set(fn.__code__.co_names):
+        return True
+    return any(_uses(k, names, seen) for k in _callees(fn).values())
+
+
 def python_twin(kernel: Any, **bindings: Callable) -> Callable:
     """``kernel``'s Python source with the global names in ``bindings`` bound to other
-    functions (module docstring). Twins are cached per kernel and bindings."""
+    functions, in it and in every kernel it calls that uses them (module docstring). Twins
+    are cached per kernel and bindings."""
     key = (id(kernel), tuple(sorted((name, id(f)) for name, f in bindings.items())))
     twin = _TWINS.get(key)
     if twin is None:
         fn = python_of(kernel)
-        missing = set(bindings) - set(fn.__code__.co_names)
-        if missing:
-            raise ValueError(f"{fn.__name__} does not use {sorted(missing)}")
-        scope = {**fn.__globals__, **bindings}
+        names = set(bindings)
+        scope = dict(fn.__globals__)
+        for name, callee in _callees(fn).items():
+            if name not in names and _uses(callee, names, set()):
+                scope[name] = python_twin(callee, **bindings)
+        scope.update({name: f for name, f in bindings.items() if name in fn.__code__.co_names})
         twin = types.FunctionType(fn.__code__, scope, fn.__name__, fn.__defaults__)
         _TWINS[key] = twin
     return twin

@@ -53,22 +53,30 @@ def symmetrise(P, n):
 
 
 @njit(inline="always")
-def cholesky(L, k):
+def cholesky(L, k, eps=-1.0):
     """Factor ``S = L Lᵀ`` in place (``L`` k × k): ``L`` holds ``S`` and receives the factor in
     its lower triangle (the upper one is left as it was); False if ``S`` is not positive
-    definite."""
+    definite. With ``eps ≥ 0``, a pivot within ``eps`` of zero is accepted when its column
+    below is within ``eps`` of zero too (a state decoupled from the others): ``S`` positive
+    semi-definite in that sense."""
     for j in range(k):
         d = L[j, j]
         for c in range(j):
             d -= L[j, c] * L[j, c]
-        if not d > 0.0:
+        pivot = d > eps if eps >= 0.0 else d > 0.0
+        if not pivot and not (eps >= 0.0 and d >= -eps):
             return False
-        L[j, j] = math.sqrt(d)
+        L[j, j] = math.sqrt(d) if pivot else 0.0
         for i in range(j + 1, k):
             e = L[i, j]
             for c in range(j):
                 e -= L[i, c] * L[j, c]
-            L[i, j] = e / L[j, j]
+            if pivot:
+                L[i, j] = e / L[j, j]
+            elif abs(e) <= eps:
+                L[i, j] = 0.0
+            else:
+                return False
     return True
 
 

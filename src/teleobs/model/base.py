@@ -18,7 +18,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from .._jit import python_of, python_twin
+from .._jit import python_twin
 from .._types import Matrix, Vector
 
 
@@ -146,9 +146,7 @@ def driver_for(kernel: Any, model: ManipulatorModel, **bindings: Any) -> Any:
     with the model's own functions and ``bindings`` bound (`_jit.python_twin`)."""
     if model.kernels is None and not bindings:
         return kernel
-    names = python_of(kernel).__code__.co_names
-    bound = {name: fn for name, fn in (model.kernels or {}).items() if name in names}
-    return python_twin(kernel, **bound, **bindings)
+    return python_twin(kernel, **{**(model.kernels or {}), **bindings})
 
 
 __all__ = ["DynamicsDerivatives", "ForceDynamicsDerivatives", "ManipulatorModel", "driver_for"]

@@ -72,16 +72,23 @@ def cov_derivative(x, P, a, A, Q, kb, y, Rinv, n, nx, out_x, out_P, AP):
 
 
 @njit(inline="always")
-def nis(x, P, y, R, L, r, n):
-    """Normalised innovation squared ``rᵀ S⁻¹ r = |L⁻¹ r|²``, ``r = y − H x``,
-    ``S = H P Hᵀ + R = L Lᵀ`` (``L`` (n, n), ``r`` (n,) work). For a consistent filter it is
-    chi-square with n degrees of freedom: the standard outlier gate (Bar-Shalom, Li &
-    Kirubarajan 2001, §5.4)."""
+def _innovation_factor(P, R, L, n):
+    """``S = H P Hᵀ + R = L Lᵀ`` into ``L`` (n × n); a numerical error if ``S`` is not
+    positive definite."""
     for i in range(n):
         for j in range(n):
             L[i, j] = P[i, j] + R[i, j]
     if not cholesky(L, n):
         raise ValueError("innovation covariance S = H P Hᵀ + R is not positive definite")
+
+
+@njit(inline="always")
+def nis(x, P, y, R, L, r, n):
+    """Normalised innovation squared ``rᵀ S⁻¹ r = |L⁻¹ r|²``, ``r = y − H x``,
+    ``S = H P Hᵀ + R = L Lᵀ`` (``L`` (n, n), ``r`` (n,) work). For a consistent filter it is
+    chi-square with n degrees of freedom: the standard outlier gate (Bar-Shalom, Li &
+    Kirubarajan 2001, §5.4)."""
+    _innovation_factor(P, R, L, n)
     for i in range(n):
         r[i] = y[i] - x[i]
     forward_solve(L, r, n)
@@ -101,11 +108,7 @@ def joseph_correct(x, P, y, R, K, L, AP, r, n, nx):
 
     Joseph form keeps ``P`` symmetric positive semi-definite under round-off, where
     ``(I − K H) P`` does not."""
-    for i in range(n):
-        for j in range(n):
-            L[i, j] = P[i, j] + R[i, j]
-    if not cholesky(L, n):
-        raise ValueError("innovation covariance S = H P Hᵀ + R is not positive definite")
+    _innovation_factor(P, R, L, n)
     # K = P Hᵀ S⁻¹: row i solves S kᵢ = P[:n, i] (S symmetric); then K R
     for i in range(nx):
         for c in range(n):
@@ -149,38 +152,18 @@ def joseph_correct(x, P, y, R, K, L, AP, r, n, nx):
 
 @njit(inline="always")
 def covariance_ok(P, L, n):
-    """Whether ``P`` is a healthy covariance: a Cholesky factorisation (into ``L``) exists in
-    which a zero pivot is allowed only for a state decoupled from the others (a frozen state,
-    zero in ``Q`` and ``P0``); tolerance 1e-14 of the largest variance (``P`` n × n)."""
+    """Whether ``P`` (n × n) is a healthy covariance: finite, and its Cholesky factorisation
+    (into ``L``) exists with a zero pivot allowed only for a state decoupled from the others (a
+    frozen state, zero in ``Q`` and ``P0``); tolerance 1e-14 of the largest variance."""
     eps = 0.0
     for j in range(n):
         if not math.isfinite(P[j, j]):
             return False
         eps = max(eps, abs(P[j, j]))
-    eps *= 1e-14
-    for j in range(n):
-        d = P[j, j]
-        for k in range(j):
-            d -= L[j, k] * L[j, k]
-        if d > eps:
-            L[j, j] = math.sqrt(d)
-            for i in range(j + 1, n):
-                a = P[i, j]
-                for k in range(j):
-                    a -= L[i, k] * L[j, k]
-                L[i, j] = a / L[j, j]
-        else:
-            if not d >= -eps:
-                return False
-            L[j, j] = 0.0
-            for i in range(j + 1, n):
-                a = P[i, j]
-                for k in range(j):
-                    a -= L[i, k] * L[j, k]
-                if not abs(a) <= eps:
-                    return False
-                L[i, j] = 0.0
-    return True
+    for i in range(n):
+        for j in range(n):
+            L[i, j] = P[i, j]
+    return cholesky(L, n, 1e-14 * eps)
 
 
 @njit

@@ -32,6 +32,19 @@ def plant_work(n, m):
 
 
 @njit(inline="always")
+def contact_force(model, kind, agent, t, q, v, z, J, zdot, f, n, m):
+    """The agent's end-effector force ``f`` (m,) on the arm at ``(q, v)`` at ``t``: at
+    ``z = Z(q)``, ``ż = J(q) v`` (``J`` into ``J``)."""
+    kinematics(model, q, z, J)
+    for c in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += J[c, j] * v[j]
+        zdot[c] = acc
+    agent_force(kind, agent, t, z, zdot, f, m)
+
+
+@njit(inline="always")
 def plant_step(model, x, tau, t, dt, sign, kind, agent, theta, substeps, work, n, m):
     """Integrate ``x = [q, v]`` (2n,) in place over ``[t, t + dt]`` with ``tau`` held, RK4 in
     ``substeps`` steps; the agent's force ``f`` (`interaction.forces`) acts as ``τ + s Jᵀ f``;
@@ -46,13 +59,7 @@ def plant_step(model, x, tau, t, dt, sign, kind, agent, theta, substeps, work, n
                 rk4_point(x, K[s - 1], NODES[s] * h, xs, 2 * n)
                 p = xs
             q, v = p[:n], p[n:]
-            kinematics(model, q, z, J)
-            for c in range(m):
-                acc = 0.0
-                for j in range(n):
-                    acc += J[c, j] * v[j]
-                zdot[c] = acc
-            agent_force(kind, agent, ti + NODES[s] * h, z, zdot, f, m)
+            contact_force(model, kind, agent, ti + NODES[s] * h, q, v, z, J, zdot, f, n, m)
             for j in range(n):
                 acc = 0.0
                 for c in range(m):
@@ -117,4 +124,4 @@ class RobotPlant:
         return JointState(x[:n], x[n:])
 
 
-__all__ = ["JointState", "RobotPlant", "plant_step", "plant_work"]
+__all__ = ["JointState", "RobotPlant", "contact_force", "plant_step", "plant_work"]

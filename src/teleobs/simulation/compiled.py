@@ -19,12 +19,11 @@ from .._jit import njit
 from .._linalg import all_finite
 from ..controllers.master_force import master_torque, master_work
 from ..controllers.slave_position import slave_torque, slave_work
-from ..interaction.forces import agent_force
-from ..model.planar2r_kernels import N_TASK, N_THETA, NQ, force_accel, kinematics
+from ..model.planar2r_kernels import N_TASK, N_THETA, NQ, force_accel
 from ..observers.eaob_kernels import eaob_step, eaob_work
 from ..observers.ekf_kernels import covariance_ok, track_eigenvalues
 from ..observers.nicosia import nicosia_estimate, nicosia_step, nicosia_work
-from ..plant.robot import plant_step, plant_work
+from ..plant.robot import contact_force, plant_step, plant_work
 from ..plant.sensors import sense
 from ..record import INDEX, Layout
 from .health import (
@@ -37,8 +36,9 @@ from .health import (
     row_health,
 )
 
-#: observer codes of the compiled loop (`engines` maps the registry's names onto them)
+#: the observers the compiled loop has a kernel for: registry name -> code of `run`'s branch
 EAOB, NICOSIA = 0, 1
+OBSERVERS = {"eaob": EAOB, "nicosia": NICOSIA}
 #: samples between two looks at the stop request (a sample is a few µs: ~5 ms)
 STOP_EVERY = 1024
 #: the record's layout for the closed-form arm (a global: numba compiles it in as constants)
@@ -70,18 +70,6 @@ def _put(row, off, i, value):
     """Signal ``i`` of the row ← ``value`` (a vector)."""
     for c in range(value.size):
         row[off[i] + c] = value[c]
-
-
-@njit(inline="always")
-def _true_force(geo, kind, agent, t, q, v, z, J, zdot, f, n, m):
-    """An agent's force on the arm at ``(q, v)`` (as `RobotPlant.external_force`)."""
-    kinematics(geo, q, z, J)
-    for c in range(m):
-        acc = 0.0
-        for j in range(n):
-            acc += J[c, j] * v[j]
-        zdot[c] = acc
-    agent_force(kind, agent, t, z, zdot, f, m)
 
 
 @njit(nogil=True)
@@ -186,8 +174,8 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
         _put(row, off, _QSH, eq[1])
         _put(row, off, _VSH, ev[1])
         for s in range(2):
-            _true_force(geo, pr.agent_kind[s], pr.agent[s], t, xa[s, :n], xa[s, n:], z, J, zdot,
-                        f, n, m)
+            contact_force(geo, pr.agent_kind[s], pr.agent[s], t, xa[s, :n], xa[s, n:], z, J,
+                          zdot, f, n, m)
             _put(row, off, _ZM if s == 0 else _ZS, z)
             _put(row, off, _FH if s == 0 else _FE, f)
         _put(row, off, _FHH, ef[0])
@@ -217,4 +205,4 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
     return n_steps, OK, 0, 0.0
 
 
-__all__ = ["EAOB", "NICOSIA", "STOP_EVERY", "Draws", "Params", "run"]
+__all__ = ["EAOB", "NICOSIA", "OBSERVERS", "STOP_EVERY", "Draws", "Params", "run"]

@@ -6,8 +6,8 @@ back: ``engine="fast"`` on a scenario it does not support, or without numba, is 
 why (`EngineError`); ``"auto"`` takes the first engine of `ENGINES` that supports the scenario
 (the fastest first), and every trajectory records which engine ran.
 
-- ``fast``: `compiled.run`, the whole loop compiled, for the closed-form arm with a registered
-  compiled observer (`COMPILED_OBSERVERS`) and the ideal channel;
+- ``fast``: `compiled.run`, the whole loop compiled, for the closed-form arm with an observer
+  it has a kernel for (`compiled.OBSERVERS`) and the ideal channel;
 - ``reference``: the readable loop of `system.step`, for every scenario (its components call
   the same compiled drivers; on a Pinocchio arm, their Python twins).
 """
@@ -45,8 +45,6 @@ from .system import TeleopSystem, init, step
 #: what a loop may raise on a state that has blown up (numba raises ZeroDivisionError for a
 #: float division by zero; math.sin(inf) a ValueError): the run ends as diverged there
 NUMERICAL_ERRORS = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, ValueError)
-#: the observers the compiled loop has a kernel for (registry name -> `compiled` code)
-COMPILED_OBSERVERS = {"eaob": 0, "nicosia": 1}
 
 
 class EngineError(ValueError):
@@ -176,7 +174,9 @@ class CompiledEngine:
         if sc.robot.kind != "planar2r" or sc.model.backend != "closed-form":
             return (f"the compiled engine runs the closed-form planar2r arm only (robot.kind = "
                     f"{sc.robot.kind!r}, model.backend = {sc.model.backend!r})")
-        if sc.observer not in COMPILED_OBSERVERS:
+        from .compiled import OBSERVERS
+
+        if sc.observer not in OBSERVERS:
             return f"observer {sc.observer!r} has no kernel in the compiled loop"
         if CHANNEL != "ideal":
             return f"channel {CHANNEL!r} has no kernel in the compiled loop"
@@ -184,7 +184,7 @@ class CompiledEngine:
 
     def params(self, sc: Scenario) -> tuple[Any, Any, Layout]:
         """The compiled loop's `compiled.Params` and `compiled.Draws` for ``sc``."""
-        from .compiled import Draws, Params
+        from .compiled import OBSERVERS, Draws, Params
 
         r, e, nc = sc.robot, sc.eaob, sc.nicosia
         gm, gs = sc.controller.master, sc.controller.slave
@@ -208,7 +208,7 @@ class CompiledEngine:
             plant_substeps=int(sc.plant.substeps),
             sensor=np.array([sensor.sigma, sensor.dropout, sensor.outlier_probability,
                              sensor.outlier_scale, sensor.resolution]),
-            faulty=sensor.faulty, observer=COMPILED_OBSERVERS[sc.observer],
+            faulty=sensor.faulty, observer=OBSERVERS[sc.observer],
             disc=DISCRETISATIONS.index(disc),
             obs_substeps=int(e.substeps if sc.observer == "eaob" else nc.substeps),
             theta0=sc.model.theta_scale * np.array(r.theta, dtype=float),
@@ -327,5 +327,5 @@ def choose(sc: Scenario, name: str = "auto", custom: bool = False) -> Engine:
     return engine
 
 
-__all__ = ["CHOICES", "COMPILED_OBSERVERS", "ENGINES", "NUMERICAL_ERRORS", "CompiledEngine",
+__all__ = ["CHOICES", "ENGINES", "NUMERICAL_ERRORS", "CompiledEngine",
            "EngineError", "Outcome", "ReferenceEngine", "choose", "generators", "n_steps"]
