@@ -32,8 +32,8 @@ def test_the_record_width_is_the_real_records(pid, changes, engine):
 @pytest.mark.parametrize("changes", [{}, {"sensor.noise_variance": 1e-5},
                                      {"sensor.noise_variance": 1e-5, "sensor.dropout": 0.1}])
 def test_the_compiled_engine_is_counted_with_its_draws(changes):
-    """The compiled loop's peak: its record, the trajectory's copy, and every input array with
-    a row per sample (the noise and fault draws)."""
+    """The compiled loop's peak: its record and the trajectory's copy; its noise and fault
+    draws are freed before the copy is made, and are smaller than the record."""
     from teleobs.simulation.engines import ENGINES, n_steps
 
     sc = load_scenario("paper/nominal", {**SHORT, **changes})
@@ -42,7 +42,7 @@ def test_the_compiled_engine_is_counted_with_its_draws(changes):
     per_sample = sum(a.size for a in draws if a.shape[0] == steps) / steps
     est = estimate_run(sc)
     assert est.record_width == layout.width
-    assert est.floats == 2 * est.record_width + per_sample
+    assert est.floats == 2 * est.record_width > est.record_width + per_sample
     assert est.memory_bytes == scenario_io.BASE_BYTES + est.samples * est.floats * 8
 
 

@@ -245,8 +245,8 @@ class LimitsConfig:
                                     "of f_h − f̂_e over the final window exceeds this fraction "
                                     "of max |f_h| on an axis", "positive")
     max_samples: int = param(5_000_000, "-", "most samples (duration / dt + 1) a run may "
-                             "have, checked before it starts; the paper's arm needs 680-760 "
-                             "bytes of memory a sample (5e6: about 4 GB)", "int>0")
+                             "have, checked before it starts; the paper's arm needs 688 bytes "
+                             "of memory a sample (5e6: about 3.6 GB)", "int>0")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -291,18 +291,17 @@ def estimate_run(sc: Scenario, samples: float | None = None) -> RunEstimate:
     """The memory and output size of a run of ``sc`` (of ``samples`` samples if given).
 
     Both engines hold the record (`record_width` floats a sample) and, at the end, the
-    trajectory's copy of it; the compiled loop also holds its noise draws (2n a sample, with
-    sensor noise) and fault draws (2n + 2, with dropout or outliers), counted for every run
-    (an upper bound: the engine is chosen later).
+    trajectory's copy of it: ``2 · record_width`` floats. The compiled loop's noise and fault
+    draws (at most 4n + 2 a sample) are freed before the copy is made and are smaller than
+    the record. Measured: 86.2 floats a sample for `paper/both` with dropout (86 predicted;
+    `tests/scenarios/test_limits.py`).
     """
     n, m, p = len(sc.robot.q0), len(sc.operator.amplitude), len(sc.robot.theta)
     if samples is None:
         ratio = sc.duration / sc.dt
         samples = float(math.floor(ratio + 1e-9) + 1) if math.isfinite(ratio) else math.inf
     width = record_width(n, m, p)
-    se = sc.sensor
-    floats = 2 * width + (2 * n if se.noise_variance > 0 else 0) + (
-        2 * n + 2 if se.dropout > 0 or se.outlier_probability > 0 else 0)
+    floats = 2 * width
     return RunEstimate(samples, width, floats, BASE_BYTES + samples * floats * FLOAT_BYTES,
                        samples * width * FLOAT_BYTES)
 
