@@ -158,7 +158,7 @@ def _announce_compile() -> None:
     cache_dir = getattr(config, "CACHE_DIR", "")
     cache = Path(cache_dir) if cache_dir else Path(compiled.__file__).parent / "__pycache__"
     if not any(cache.rglob("compiled.run-*.nbi")):
-        print("teleobs: compiling the simulation engine (once; about a minute)...",
+        print("teleobs: compiling the simulation engine (once; about 45 s)...",
               file=sys.stderr, flush=True)
 
 
