@@ -13,7 +13,9 @@ on a Pinocchio arm whose dynamics only Python can call.
 
 from __future__ import annotations
 
+import hashlib
 import types
+from pathlib import Path
 from collections.abc import Callable
 from typing import Any
 
@@ -25,6 +27,36 @@ try:
 except Exception as exc:  # ImportError, or an install that cannot load its LLVM
     _numba = None
     NUMBA_ERROR = f"numba cannot be imported ({type(exc).__name__}: {exc})"
+
+
+def refresh_cache(root: Path = Path(__file__).parent) -> bool:
+    """Empty numba's on-disk cache of teleobs when any of teleobs's sources changed since it was
+    written: numba checks only the file of a cached function itself, not the kernels it calls
+    (which the compiled loop inlines), so an edited kernel would otherwise run in its old form.
+    Only the default cache beside the modules is handled (not one under NUMBA_CACHE_DIR).
+    Returns whether the cache was emptied."""
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    stamp = root / "__pycache__" / "teleobs-sources.sha256"
+    try:
+        if stamp.read_text() == digest.hexdigest():
+            return False
+    except OSError:
+        pass
+    try:
+        for cached in root.rglob("__pycache__/*.nb[ic]"):
+            cached.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(digest.hexdigest())
+    except OSError:  # a read-only install: numba then caches elsewhere or not at all
+        pass
+    return True
+
+
+if _numba is not None:
+    refresh_cache()
 
 
 def njit(fn: Callable | None = None, **options: Any) -> Any:
@@ -84,4 +116,4 @@ def python_twin(kernel: Any, **bindings: Callable) -> Callable:
     return twin
 
 
-__all__ = ["NUMBA_ERROR", "njit", "python_of", "python_twin"]
+__all__ = ["NUMBA_ERROR", "njit", "python_of", "python_twin", "refresh_cache"]

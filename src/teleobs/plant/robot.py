@@ -20,7 +20,7 @@ from .._types import Vector
 from ..interaction import Agent
 from ..interaction.forces import agent_force
 from ..model import ManipulatorModel, driver_for
-from ..model.planar2r_kernels import forward_dynamics, kinematics
+from ..model.planar2r_kernels import force_accel, kinematics
 from .integrators import NODES, rk4_combine, rk4_point
 
 
@@ -28,7 +28,7 @@ from .integrators import NODES, rk4_combine, rk4_point
 def plant_work(n, m):
     """Scratch arrays of `plant_step`."""
     return (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(m), np.empty(m), np.empty((m, n)),
-            np.empty(m), np.empty(n))
+            np.empty(m))
 
 
 @njit(inline="always")
@@ -49,7 +49,7 @@ def plant_step(model, x, tau, t, dt, sign, kind, agent, theta, substeps, work, n
     """Integrate ``x = [q, v]`` (2n,) in place over ``[t, t + dt]`` with ``tau`` held, RK4 in
     ``substeps`` steps; the agent's force ``f`` (`interaction.forces`) acts as ``τ + s Jᵀ f``;
     ``n`` joints, ``m`` task axes."""
-    K, xs, z, zdot, J, f, tau_f = work
+    K, xs, z, zdot, J, f = work
     h = dt / substeps
     for i in range(substeps):
         ti = t + i * h
@@ -61,13 +61,9 @@ def plant_step(model, x, tau, t, dt, sign, kind, agent, theta, substeps, work, n
             q, v = p[:n], p[n:]
             contact_force(model, kind, agent, ti + NODES[s] * h, q, v, z, J, zdot, f, n, m)
             for j in range(n):
-                acc = 0.0
-                for c in range(m):
-                    acc += J[c, j] * f[c]
-                tau_f[j] = tau[j] + sign * acc
-            for j in range(n):
                 K[s, j] = v[j]
-            forward_dynamics(model, q, v, tau_f, theta, K[s, n:])
+            # FD(q, v, τ + s Jᵀ f, θ): the model's own (17a)-style acceleration
+            force_accel(model, q, v, tau, f, theta, sign, K[s, n:])
         rk4_combine(x, K, h, 2 * n)
 
 
