@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import hashlib
 import types
-from pathlib import Path
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 _numba: Any
