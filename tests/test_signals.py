@@ -197,11 +197,18 @@ def test_workers_end_with_a_killed_parent(tmp_path, warm):
 
 def test_an_interruption_stops_the_compiled_loop_thread(warm):
     sc = teleobs.load_scenario("paper/nominal", {"duration": 3000.0})
-    threading.Timer(0.5, _thread.interrupt_main).start()
-    start = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        simulate(sc)
-    assert time.monotonic() - start < 5.0  # a whole run takes minutes
+    # interrupt_main does nothing unless Python handles SIGINT: make sure it does here (once
+    # in a whole-suite run it found SIGINT not handled by Python; the handler is in the message)
+    before = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Timer(0.5, _thread.interrupt_main).start()
+        start = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            simulate(sc)
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert time.monotonic() - start < 5.0, before  # a whole run takes minutes
     time.sleep(0.2)
     assert not [t for t in threading.enumerate() if t.name == "teleobs-fast"]
 

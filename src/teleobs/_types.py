@@ -6,6 +6,8 @@ Vectors are always 1-D ``(n,)`` float arrays; matrices ``(n, n)``; trajectories 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -20,4 +22,13 @@ def as_matrix(value: object) -> Matrix:
     return np.diag(arr) if arr.ndim == 1 else arr
 
 
-__all__ = ["Matrix", "Vector", "as_matrix"]
+def check_shapes(owner: str, **arrays: tuple[Any, tuple[int, ...]]) -> None:
+    """Raise ``ValueError`` (one line) for the first array whose shape is not the given one:
+    the kernels take their sizes from the model and read arrays without bounds checks."""
+    for name, (value, shape) in arrays.items():
+        got = np.shape(value)
+        if got != shape:
+            raise ValueError(f"{owner}: {name} must have shape {shape}, got {got}")
+
+
+__all__ = ["Matrix", "Vector", "as_matrix", "check_shapes"]

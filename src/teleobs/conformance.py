@@ -6,8 +6,9 @@ inputs give bit-identical outputs, inputs are never mutated, and each role's own
   symmetric positive definite, forward and inverse dynamics consistent, ``instance()`` the same
   arm;
 - observer (`observers.checks.check_observer`): the `ForceObserver` protocol;
-- controller (`check_controller`): ``step(state, t, estimate, packet) -> (state, tau)``, the
-  torque depends on estimates and the packet only;
+- controller (`check_controller`): ``step(state, t, estimate, packet) -> (state, tau)``, a
+  finite torque, deterministic, inputs not mutated (that a controller sees estimates and
+  packets only is `tests/simulation/test_loop.py`'s);
 - channel (`check_channel`): ``step(state, t, packet) -> (state, delivered | None)``; a channel
   may deliver nothing in a period, and what it delivers is a packet it was sent;
 - agent (`check_agent`): ``force(t, z, zdot) -> (m,)``, pure, and its kernel (``kind``,

@@ -3,7 +3,7 @@ layout of a sample's row that both engines write, the health checks read and `Tr
 splits into named arrays.
 
 A run's record is one array ``(steps, width)``: row ``k`` holds every signal at ``t = k·dt``,
-in the order of `SIGNALS`, each over ``WIDTHS[kind]`` columns (``n`` joints, ``m`` task axes,
+in the order of `SIGNALS`, each over `Layout.widths` columns (``n`` joints, ``m`` task axes,
 ``p`` parameters, 2 for the two sides, 1 for time).
 """
 
@@ -33,8 +33,9 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
     "f_e": ("N", "m", "environment force on the slave (true)"),
     "f_h_hat": ("N", "m", "master observer's operator force"),
     "f_e_hat": ("N", "m", "slave observer's environment force"),
-    "theta_m_hat": ("kg·m²", "p", "master observer's θ (Nicosia: the fixed nominal θ)"),
-    "theta_s_hat": ("kg·m²", "p", "slave observer's θ (Nicosia: the fixed nominal θ)"),
+    "theta_m_hat": ("kg·m², kg", "p", "master observer's θ (planar2r kg·m², urdf payload kg; "
+                    "Nicosia: the fixed nominal θ)"),
+    "theta_s_hat": ("kg·m², kg", "p", "slave observer's θ (as theta_m_hat)"),
     "tau_m": ("N·m", "n", "master torque held over [t, t + dt)"),
     "tau_s": ("N·m", "n", "slave torque held over [t, t + dt)"),
     "sample_status": ("-", "2", "how the [master, slave] observer used its sample: 0 used, "

@@ -187,3 +187,8 @@ def test_without_numba_fast_is_refused_and_auto_runs_the_reference(tmp_path):
     compiled = simulate(load_scenario("paper/both", {"duration": 0.05}), engine="reference")
     worst, which = worst_error(python, compiled.signals)
     assert worst <= 1e-12, (which, worst)
+    # a Pinocchio arm too (its compiled products run as Python)
+    robot = _without_numba("run", "panda/payload", "--set", "duration=0.003", "--out", "panda",
+                           cwd=tmp_path)
+    assert robot.returncode == 0, robot.stderr
+    assert json.loads((tmp_path / "panda" / "metrics.json").read_text())["engine"] == "reference"

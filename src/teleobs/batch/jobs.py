@@ -40,8 +40,9 @@ class RunSpec:
     def command(self) -> str:
         """The command line that re-runs this one alone."""
         sets = " ".join(f"--set {k}={_cli_value(v)}" for k, v in self.changes)
+        engine = "" if self.engine == "auto" else f"--engine {self.engine}"
         return (f"teleobs run {self.preset} --observer {self.observer} --seed {self.seed} "
-                f"{sets} --out DIR").replace("  ", " ")
+                f"{sets} {engine} --out DIR").replace("  ", " ").replace("  ", " ")
 
 
 @dataclass(frozen=True)

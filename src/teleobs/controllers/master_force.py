@@ -22,7 +22,7 @@ import numpy as np
 
 from .._jit import njit
 from .._linalg import mtv, mv
-from .._types import Matrix, Vector
+from .._types import Matrix, Vector, check_shapes
 from ..channel import SlaveToMaster
 from ..model import ManipulatorModel, driver_for
 from ..model.planar2r_kernels import inverse_dynamics, jacobian
@@ -92,6 +92,10 @@ class MasterForceController:
         self.gains = gains
         self.dt = dt
         self.q_ref = np.zeros(model.nq) if q_ref is None else np.asarray(q_ref, dtype=float)
+        n = model.nq
+        check_shapes("MasterForceController", K_mc=(gains.K_mc, (n, n)),
+                     K_mic=(gains.K_mic, (n, n)), K_md=(gains.K_md, (n, n)),
+                     K_mp=(gains.K_mp, (n, n)), q_ref=(self.q_ref, (n,)))
         self._torque = driver_for(master_torque, model)
 
     def init(self) -> MasterState:

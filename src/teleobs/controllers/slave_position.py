@@ -21,7 +21,7 @@ import numpy as np
 
 from .._jit import njit
 from .._linalg import mtv, mv
-from .._types import Matrix, Vector
+from .._types import Matrix, Vector, check_shapes
 from ..channel import MasterToSlave
 from ..model import ManipulatorModel, driver_for
 from ..model.planar2r_kernels import inverse_dynamics, jacobian
@@ -67,6 +67,9 @@ class SlavePositionController:
     def __init__(self, model: ManipulatorModel, gains: SlaveGains):
         self.model = model
         self.gains = gains
+        n = model.nq
+        check_shapes("SlavePositionController", K_sd=(gains.K_sd, (n, n)),
+                     K_sp=(gains.K_sp, (n, n)))
         self._torque = driver_for(slave_torque, model)
 
     def init(self) -> None:

@@ -30,12 +30,14 @@ def agent_force(kind, params, t, z, zdot, out, m):
     elif kind == SPRING:
         for i in range(m):
             out[i] = params[0] * (z[i] - params[1 + i])
-    else:
+    elif kind == WALL:
         depth = 0.0
         for i in range(m):
             depth += (z[i] - params[1 + i]) * params[1 + m + i]
         for i in range(m):
             out[i] = params[0] * max(depth, 0.0) * params[1 + m + i]
+    else:
+        raise ValueError("unknown agent kind: interaction.forces.agent_force has no such law")
 
 
 __all__ = ["FILTERED_STEP", "SPRING", "WALL", "agent_force"]

@@ -10,13 +10,14 @@ the tool frame's ``LOCAL_WORLD_ALIGNED`` Jacobian (linear rows 0-2, angular rows
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .._jit import njit
 
 # The kernels write into arrays the caller allocates: numba's boxing of a returned array costs
 # more (0.6 µs) than numpy's allocation (0.15 µs).
 
 
-@njit(cache=True)
+@njit
 def applied_torque(tau, J6, f, axes, sign, out):
     """``out = τ + s Jᵀ f`` with ``J = J6[axes]`` (n,)."""
     for i in range(out.size):
@@ -27,7 +28,26 @@ def applied_torque(tau, J6, f, axes, sign, out):
             out[i] += J6[axes[c], i] * fc
 
 
-@njit(cache=True)
+@njit
+def jtd(J6, f, axes, D):
+    """``D = ∂(Jᵀ f)/∂q`` (n, n) for revolute joints: ``D[i, j] = f_w · (z_min(i,j) ×
+    J_max(i,j))``, ``f_w`` the task force ``f`` in world axes."""
+    n = J6.shape[1]
+    fw = np.zeros(3)
+    for c in range(axes.size):
+        fw[axes[c]] = f[c]
+    for i in range(n):
+        for j in range(i, n):
+            # z_i × J_j, then its component along f_w
+            cx = J6[4, i] * J6[2, j] - J6[5, i] * J6[1, j]
+            cy = J6[5, i] * J6[0, j] - J6[3, i] * J6[2, j]
+            cz = J6[3, i] * J6[1, j] - J6[4, i] * J6[0, j]
+            d = fw[0] * cx + fw[1] * cy + fw[2] * cz
+            D[i, j] = d
+            D[j, i] = d
+
+
+@njit
 def acceleration_rows(minv_upper, ddq_dq, ddq_dv, J6, YB, f, sign, axes, out):
     """``out = [∂a/∂q | ∂a/∂v | ∂a/∂f | ∂a/∂θ]`` (n, 2n + m + p) of ``a = FD(q, v, τ + s Jᵀ f, θ)``
     from Pinocchio's ABA derivatives (``minv_upper``: ``M⁻¹``, upper triangle filled) and
@@ -39,22 +59,13 @@ def acceleration_rows(minv_upper, ddq_dq, ddq_dv, J6, YB, f, sign, axes, out):
     n = ddq_dq.shape[0]
     m = axes.size
     p = YB.shape[1]
-    fw = np.zeros(3)  # the task force in world axes
-    for c in range(m):
-        fw[axes[c]] = f[c]
     Mi = np.empty((n, n))
-    D = np.empty((n, n))
     for i in range(n):
         for j in range(i, n):
             Mi[i, j] = minv_upper[i, j]
             Mi[j, i] = minv_upper[i, j]
-            # z_i × J_j, then its component along f_w
-            cx = J6[4, i] * J6[2, j] - J6[5, i] * J6[1, j]
-            cy = J6[5, i] * J6[0, j] - J6[3, i] * J6[2, j]
-            cz = J6[3, i] * J6[1, j] - J6[4, i] * J6[0, j]
-            d = fw[0] * cx + fw[1] * cy + fw[2] * cz
-            D[i, j] = d
-            D[j, i] = d
+    D = np.empty((n, n))
+    jtd(J6, f, axes, D)
     for i in range(n):
         for j in range(n):
             s = 0.0
@@ -74,4 +85,4 @@ def acceleration_rows(minv_upper, ddq_dq, ddq_dv, J6, YB, f, sign, axes, out):
             out[i, 2 * n + m + c] = -s
 
 
-__all__ = ["acceleration_rows", "applied_torque"]
+__all__ = ["acceleration_rows", "applied_torque", "jtd"]

@@ -58,11 +58,12 @@ class ManipulatorModel(Protocol):
         ...
 
     @property
-    def kernels(self) -> Mapping[str, Any] | None:
-        """None when the drivers may call the compiled closed-form kernels on ``params``; else
-        the functions of the drivers' model interface (``fk``, ``jacobian``, ``kinematics``,
-        ``forward_dynamics``, ``inverse_dynamics``, ``force_accel``, ``force_rows``) to bind in
-        their Python twins."""
+    def kernels(self) -> Mapping[str, Any]:
+        """The functions of the drivers' model interface (``jacobian``, ``kinematics``,
+        ``forward_dynamics``, ``inverse_dynamics``, ``force_accel``, ``force_rows``, ``fk``),
+        each taking ``params`` first: `planar2r_kernels.CLOSED_FORM` itself for the closed-form
+        arm (the drivers call those compiled), else functions bound in the drivers' Python
+        twins."""
         ...
 
     def instance(self) -> ManipulatorModel:
@@ -140,13 +141,25 @@ class ManipulatorModel(Protocol):
         ...
 
 
+def is_closed_form(model: Any) -> bool:
+    """Whether ``model``'s kernels are the compiled closed-form arm's (`Planar2R`)."""
+    from .planar2r_kernels import CLOSED_FORM
+
+    kernels = getattr(model, "kernels", None)
+    if not isinstance(kernels, Mapping):
+        raise TypeError(f"{type(model).__name__} has no kernels: a model names the functions "
+                        "of the drivers' model interface (see teleobs.model.base)")
+    return kernels is CLOSED_FORM
+
+
 def driver_for(kernel: Any, model: ManipulatorModel, **bindings: Any) -> Any:
-    """A component's driver for ``model``: the compiled kernel itself for a model whose
-    ``kernels`` is None (the closed-form arm) and no other ``bindings``, else its Python twin
-    with the model's own functions and ``bindings`` bound (`_jit.python_twin`)."""
-    if model.kernels is None and not bindings:
+    """A component's driver for ``model``: the compiled kernel itself for the closed-form arm
+    (`is_closed_form`) and no other ``bindings``, else its Python twin with the model's own
+    functions and ``bindings`` bound (`_jit.python_twin`)."""
+    if is_closed_form(model) and not bindings:
         return kernel
-    return python_twin(kernel, **{**(model.kernels or {}), **bindings})
+    return python_twin(kernel, **{**model.kernels, **bindings})
 
 
-__all__ = ["DynamicsDerivatives", "ForceDynamicsDerivatives", "ManipulatorModel", "driver_for"]
+__all__ = ["DynamicsDerivatives", "ForceDynamicsDerivatives", "ManipulatorModel", "driver_for",
+           "is_closed_form"]

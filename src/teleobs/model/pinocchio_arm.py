@@ -35,7 +35,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._types import Matrix, Vector
-from .arm_kernels import acceleration_rows, applied_torque
+from .arm_kernels import acceleration_rows, applied_torque, jtd
 from .base import DynamicsDerivatives, ForceDynamicsDerivatives
 
 _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
@@ -87,8 +87,6 @@ class PinocchioArm:
         self._upper = np.triu(np.ones((n, n), dtype=bool))
         self._jq_key = b""
         self._J6 = np.zeros((6, n))
-        # fw = S f: the task force in world axes
-        self._S = np.eye(3)[:, list(self.axes)]
 
     @property
     def kernels(self) -> dict[str, Any]:
@@ -161,15 +159,9 @@ class PinocchioArm:
 
     def jacobian_transpose_derivative(self, q: Vector, f: Vector) -> Matrix:
         """``∂(J(q)ᵀ f)/∂q`` at fixed world-frame ``f`` (module docstring), (n, n)."""
-        return self._jtd(self._frame_jacobian(q), self._S @ f)
-
-    def _jtd(self, J6: Matrix, fw: Vector) -> Matrix:
-        f1, f2, f3 = fw.tolist()
-        # fᵀ (z_a × J_b) = (f × z_a) · J_b = z_aᵀ [f]×ᵀ J_b, [f]× the cross-product matrix
-        skew_t = np.array([[0.0, f3, -f2], [-f3, 0.0, f1], [f2, -f1, 0.0]])
-        C = J6[3:].T @ (skew_t @ J6[:3])  # C[a, b] = fᵀ (z_a × J_b)
-        # D[i, j] = C[min(i, j), max(i, j)]
-        return np.where(self._upper, C, C.T)
+        D = np.empty((self.nq, self.nq))
+        jtd(self._frame_jacobian(q), np.asarray(f, dtype=float), self._axes, D)
+        return D
 
     # -- dynamics ----------------------------------------------------------------------------
 

@@ -22,6 +22,7 @@ readable interface over them (`base.ManipulatorModel`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -55,9 +56,9 @@ class Planar2R:
         return self._params
 
     @property
-    def kernels(self) -> None:
-        """None: the drivers call `planar2r_kernels` directly (compiled)."""
-        return None
+    def kernels(self) -> dict[str, Any]:
+        """`planar2r_kernels.CLOSED_FORM`: the drivers call these compiled, on `params`."""
+        return k.CLOSED_FORM
 
     @property
     def nq(self) -> int:

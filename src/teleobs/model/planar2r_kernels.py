@@ -241,7 +241,13 @@ def force_rows(geo, x, tau, sign, a_out, A):
     A[0, 4], A[0, 5], A[1, 4], A[1, 5] = sign * p00, sign * p01, sign * p10, sign * p11
 
 
-__all__ = ["NQ", "N_TASK", "N_THETA", "accel2", "coriolis2", "fd_derivatives2", "fk", "fk2",
-           "force_accel", "force_rows", "forward_dynamics", "gravity2", "gravity_basis2", "id2",
-           "inverse_dynamics", "jac2", "jacobian", "jtd2", "kinematics", "mass2", "nle2",
-           "regressor2"]
+#: the drivers' model interface of the closed-form arm: the functions the drivers name, which
+#: they call compiled (`base.driver_for` recognises this very dict)
+CLOSED_FORM = {"fk": fk, "jacobian": jacobian, "kinematics": kinematics,
+               "forward_dynamics": forward_dynamics, "inverse_dynamics": inverse_dynamics,
+               "force_accel": force_accel, "force_rows": force_rows}
+
+__all__ = ["CLOSED_FORM", "NQ", "N_TASK", "N_THETA", "accel2", "coriolis2", "fd_derivatives2",
+           "fk", "fk2", "force_accel", "force_rows", "forward_dynamics", "gravity2",
+           "gravity_basis2", "id2", "inverse_dynamics", "jac2", "jacobian", "jtd2", "kinematics",
+           "mass2", "nle2", "regressor2"]

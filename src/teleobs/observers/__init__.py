@@ -2,7 +2,8 @@
 
 `OBSERVERS` is the registry (``observer`` key): each entry is a class with the protocol of
 `base.ForceObserver` and ``from_scenario(sc, model, side, sign)``. Adding an observer is its
-module, its entry here and, for the compiled engine, its kernel call in `simulation.compiled`.
+module, its entry here and its section of scenario keys (`scenarios.config`); for the
+compiled engine too, its branch in `simulation.compiled` (CONTRIBUTING.md).
 """
 
 from typing import Any

@@ -56,8 +56,9 @@ from typing import Any
 import numpy as np
 from scipy.special import chdtri
 
-from .._types import Matrix, Vector, as_matrix
+from .._types import Matrix, Vector, as_matrix, check_shapes
 from ..model import ManipulatorModel, driver_for
+from ..model.base import is_closed_form
 from .base import USED, ForceEstimate, Measurement
 from .eaob_kernels import eaob_step, eaob_step_closed_form, eaob_work
 
@@ -99,7 +100,8 @@ class EaobState:
 
 class ExtendedActiveObserver:
     """EAOB on one arm (module docstring). Inputs: `Measurement`; outputs: `ForceEstimate`;
-    state: `EaobState`. The object holds only its settings: it is re-entrant.
+    state: `EaobState`, passed in and returned (the object keeps only its settings; its model,
+    a Pinocchio arm, keeps scratch data: one observer is not for concurrent use).
 
     Parameters
     ----------
@@ -118,12 +120,16 @@ class ExtendedActiveObserver:
         n, m, p = model.nq, model.n_task, model.n_theta
         self.n, self.m, self.p = n, m, p
         self.nx = 2 * n + m + p
+        nx = self.nx
+        check_shapes("EaobSettings", Q=(settings.Q, (nx, nx)), R=(settings.R, (n, n)),
+                     P0=(settings.P0, (nx, nx)), theta0=(settings.theta0, (p,)),
+                     f0=(settings.f0, (m,)))
         self.code = DISCRETISATIONS.index(settings.discretisation)
         self.R_inv = np.linalg.inv(settings.R)
         # the sampled measurement covariance: R read as an intensity unless "discrete"
         self.R_d = settings.R if settings.discretisation == "discrete" else settings.R / settings.dt
         self._Q = np.ascontiguousarray(settings.Q, dtype=float)
-        self._closed_form = model.kernels is None
+        self._closed_form = is_closed_form(model)
         self._step = eaob_step_closed_form if self._closed_form else driver_for(eaob_step, model)
 
     @classmethod

@@ -17,12 +17,11 @@ from .._jit import njit
 from .._linalg import all_finite, symmetrise
 from ..model.planar2r_kernels import N_TASK, N_THETA, NQ, force_rows
 from ..plant.integrators import NODES, rk4_combine, rk4_point
+from .base import MISSING, REJECTED, USED
 from .ekf_kernels import cov_derivative, joseph_correct, nis
 
 #: `EaobSettings.discretisation` codes, in the order of `eaob.DISCRETISATIONS`
 KALMAN_BUCY, CD_EKF, DISCRETE = 0, 1, 2
-#: how a sample was used (`observers.base`)
-USED, MISSING, REJECTED = 0, 1, 2
 
 
 @njit

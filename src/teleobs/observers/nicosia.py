@@ -40,7 +40,7 @@ import numpy as np
 
 from .._jit import njit
 from .._linalg import all_finite, mv
-from .._types import Matrix, Vector, as_matrix
+from .._types import Matrix, Vector, as_matrix, check_shapes
 from ..model import ManipulatorModel, driver_for
 from ..model.planar2r_kernels import forward_dynamics, jacobian
 from ..plant.integrators import NODES, rk4_combine, rk4_point
@@ -155,6 +155,9 @@ class NicosiaObserver:
         self.model = model
         self.settings = settings
         self.force_sign = float(force_sign)
+        n = model.nq
+        check_shapes("NicosiaSettings", K1=(settings.K1, (n, n)), K2=(settings.K2, (n, n)),
+                     theta=(settings.theta, (model.n_theta,)))
         self._step = driver_for(nicosia_step, model)
         self._estimate = driver_for(nicosia_estimate, model)
         self._K1 = np.ascontiguousarray(settings.K1, dtype=float)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .._jit import njit
-from .._types import Vector
+from .._types import Vector, check_shapes
 from ..interaction import Agent
 from ..interaction.forces import agent_force
 from ..model import ManipulatorModel, driver_for
@@ -97,23 +97,32 @@ class RobotPlant:
     force_sign: float
     substeps: int = 10
 
+    def __post_init__(self) -> None:
+        check_shapes("RobotPlant", theta=(self.theta, (self.model.n_theta,)))
+
+    def _driver(self, kernel: Any) -> tuple[Any, int, Any]:
+        """``kernel`` for this model and agent, with the agent's kind and parameters (an agent
+        of the caller's own, without a kernel, runs through Python)."""
+        kind = getattr(self.agent, "kind", None)
+        if kind is None:
+            return driver_for(kernel, self.model, agent_force=python_agent_force), -1, self.agent
+        return driver_for(kernel, self.model), kind, self.agent.params
+
     def external_force(self, t: float, state: JointState) -> Vector:
-        """The agent's end-effector force (N) at ``t`` for ``state``."""
-        z = self.model.forward_kinematics(state.q)
-        zdot = self.model.jacobian(state.q) @ state.v
-        return self.agent.force(t, z, zdot)
+        """The agent's end-effector force (N) at ``t`` for ``state`` (`contact_force`)."""
+        n, m = self.model.nq, self.model.n_task
+        force, kind, params = self._driver(contact_force)
+        f = np.empty(m)
+        force(self.model.params, kind, params, float(t), np.ascontiguousarray(state.q, float),
+              np.ascontiguousarray(state.v, float), np.empty(m), np.empty((m, n)), np.empty(m),
+              f, n, m)
+        return f
 
     def step(self, state: JointState, tau: Vector, t: float, dt: float) -> JointState:
         """Integrate over ``[t, t + dt]`` with ``tau`` held (`plant_step`)."""
         n, m = self.model.nq, self.model.n_task
         x = np.concatenate((state.q, state.v)).astype(float)
-        kind = getattr(self.agent, "kind", None)
-        params: Any
-        if kind is None:  # an agent of the caller's own: Python only
-            step = driver_for(plant_step, self.model, agent_force=python_agent_force)
-            kind, params = -1, self.agent
-        else:
-            step, params = driver_for(plant_step, self.model), self.agent.params
+        step, kind, params = self._driver(plant_step)
         step(self.model.params, x, np.ascontiguousarray(tau, dtype=float), float(t), float(dt),
              float(self.force_sign), kind, params, np.ascontiguousarray(self.theta, dtype=float),
              int(self.substeps), plant_work(n, m), n, m)

@@ -70,8 +70,8 @@ class PositionSensor:
 
     def draws(self, n: int, rng: np.random.Generator,
               fault_rng: np.random.Generator | None) -> tuple[Vector, Vector]:
-        """The random numbers of one sample of ``n`` joints: ``(normals, uniforms)``, each
-        empty when not needed."""
+        """The random numbers of one sample of ``n`` joints: ``(normals, uniforms)``, zeros
+        (and nothing drawn) when not needed."""
         normals = rng.standard_normal(n) if self.sigma > 0.0 else np.zeros(n)
         if not self.faulty:
             return normals, np.zeros(n + 1)

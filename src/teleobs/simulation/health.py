@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import njit
+from ..observers.base import REJECTED
 from ..record import INDEX, NAMES
 
 #: `row_health` codes after the non-finite ones (a signal's index); OK: healthy
@@ -32,7 +33,6 @@ _FORCES = (INDEX["f_h_hat"], INDEX["f_e_hat"])
 _Y = (INDEX["y_m"], INDEX["y_s"])
 _Q_HAT = (INDEX["q_m_hat"], INDEX["q_s_hat"])
 _STATUS = INDEX["sample_status"]
-_REJECTED = 2.0
 
 
 @njit(inline="always")
@@ -76,7 +76,7 @@ def innovation_health(row, off, failed, max_innovation, max_failed):
         e_max = 0.0
         for j in range(off[_Y[s] + 1] - off[_Y[s]]):
             e_max = max(e_max, abs(row[off[_Y[s]] + j] - row[off[_Q_HAT[s]] + j]))
-        rejected = row[off[_STATUS] + s] == _REJECTED
+        rejected = row[off[_STATUS] + s] == REJECTED
         failed[s] = failed[s] + 1.0 if (rejected or e_max > max_innovation) else 0.0
         if failed[s] >= max_failed:
             return s
