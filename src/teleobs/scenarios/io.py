@@ -287,6 +287,12 @@ def record_width(n: int, m: int, p: int) -> int:
     return Layout(n, m, p).width
 
 
+def n_samples(sc: Scenario) -> float:
+    """Samples of a run, ``t = 0, dt, …, duration`` (inf for a ratio beyond the floats)."""
+    ratio = sc.duration / sc.dt
+    return float(math.floor(ratio + 1e-9) + 1) if math.isfinite(ratio) else math.inf
+
+
 def estimate_run(sc: Scenario, samples: float | None = None) -> RunEstimate:
     """The memory and output size of a run of ``sc`` (of ``samples`` samples if given).
 
@@ -298,8 +304,7 @@ def estimate_run(sc: Scenario, samples: float | None = None) -> RunEstimate:
     """
     n, m, p = len(sc.robot.q0), len(sc.operator.amplitude), len(sc.robot.theta)
     if samples is None:
-        ratio = sc.duration / sc.dt
-        samples = float(math.floor(ratio + 1e-9) + 1) if math.isfinite(ratio) else math.inf
+        samples = n_samples(sc)
     width = record_width(n, m, p)
     floats = 2 * width
     return RunEstimate(samples, width, floats, BASE_BYTES + samples * floats * FLOAT_BYTES,
@@ -720,5 +725,5 @@ def _show_path(path: Path) -> str:
 __all__ = ["MAX_NESTING", "MAX_SCENARIO_BYTES", "RunEstimate", "ScenarioError",
            "bad_character", "check_resources", "check_value", "dump_scenario", "estimate_run",
            "load_scenario", "override", "parse_override", "preset_ids", "preset_path",
-           "read_bounded", "record_width", "scenario_from_dict", "scenario_keys",
+           "n_samples", "read_bounded", "record_width", "scenario_from_dict", "scenario_keys",
            "scenario_to_dict"]

@@ -14,7 +14,6 @@ why (`EngineError`); ``"auto"`` takes the first engine of `ENGINES` that support
 
 from __future__ import annotations
 
-import math
 import sys
 import threading
 from dataclasses import dataclass
@@ -24,12 +23,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from .._jit import NUMBA_ERROR
-from .._types import as_matrix
 from ..model.planar2r_kernels import NQ
-from ..observers import DISCRETISATIONS, gate_threshold
 from ..record import Layout
 from ..scenarios import Scenario
-from .build import CHANNEL, build, build_environment, build_operator, build_sensor, true_theta
+from ..scenarios.io import n_samples
+from .build import CHANNEL, build
 from .health import (
     DIV_COVARIANCE,
     DIV_INNOVATION,
@@ -65,8 +63,8 @@ class Outcome:
 
 
 def n_steps(sc: Scenario) -> int:
-    """Samples of a run: ``t = 0, dt, …, duration``."""
-    return int(math.floor(sc.duration / sc.dt + 1e-9)) + 1
+    """Samples of a run: ``t = 0, dt, …, duration`` (`scenarios.io.n_samples`)."""
+    return int(n_samples(sc))
 
 
 def generators(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
@@ -183,47 +181,53 @@ class CompiledEngine:
         return None
 
     def params(self, sc: Scenario) -> tuple[Any, Any, Layout]:
-        """The compiled loop's `compiled.Params` and `compiled.Draws` for ``sc``."""
-        from .compiled import OBSERVERS, Draws, Params
+        """The compiled loop's `compiled.Params` and `compiled.Draws` for ``sc``, read from the
+        components `build` makes of it (so that the scenario is read in one place)."""
+        from .compiled import LAYOUT, OBSERVERS, Draws, Params
 
-        r, e, nc = sc.robot, sc.eaob, sc.nicosia
-        gm, gs = sc.controller.master, sc.controller.slave
-        from .compiled import LAYOUT as layout
-
+        sy = build(sc)
         n = NQ
-        agents = (build_operator(sc), build_environment(sc))
-        width = max(a.params.size for a in agents)
+        nx = 2 * n + sy.model.n_task + sy.model.n_theta
+        obs: tuple[Any, Any] = (sy.observer_m, sy.observer_s)
+        eaob = OBSERVERS[sc.observer] == OBSERVERS["eaob"]
+        # the other observer's fields: unused, of the same types (one compiled signature)
+        zeros = (np.zeros((2, nx, nx)), np.zeros((2, n, n)), np.zeros((2, n)))
+        if eaob:
+            st = [o.settings for o in obs]
+            Q, R_d = np.stack([s.Q for s in st]), np.stack([o.R_d for o in obs])
+            R_inv, P0 = np.stack([o.R_inv for o in obs]), np.stack([s.P0 for s in st])
+            f0, K1, K2 = np.stack([s.f0 for s in st]), zeros[1], zeros[1]
+            theta0, disc, gate = st[0].theta0, obs[0].code, st[0].gate
+            threshold = damping = 0.0
+        else:
+            st = [o.settings for o in obs]
+            Q, R_d, R_inv, P0, f0 = zeros[0], zeros[1], zeros[1], zeros[0], zeros[2]
+            K1, K2 = np.stack([s.K1 for s in st]), np.stack([s.K2 for s in st])
+            theta0, disc, gate = st[0].theta, 0, np.inf
+            threshold, damping = st[0].singular_threshold, st[0].damping
+        plants = (sy.plant_m, sy.plant_s)
+        width = max(p.agent.params.size for p in plants)
         agent = np.zeros((2, width))
-        for s, a in enumerate(agents):
-            agent[s, :a.params.size] = a.params
-        sensor = build_sensor(sc)
-        R = [as_matrix(getattr(e, side).R) for side in ("master", "slave")]
-        disc = e.discretisation
+        for s, p in enumerate(plants):
+            agent[s, :p.agent.params.size] = p.agent.params
+        se = sy.sensor_m
+        gm: Any = sy.controller_m
+        gs: Any = sy.controller_s
         lim = sc.limits
         pr = Params(
-            dt=float(sc.dt), geo=np.array([*r.link_lengths, *r.gravity], dtype=float),
-            theta=np.stack([true_theta(sc, "master"), true_theta(sc, "slave")]),
-            q0=np.array(r.q0, dtype=float), v0=np.array(r.v0, dtype=float),
-            agent_kind=np.array([a.kind for a in agents], dtype=np.int64), agent=agent,
-            plant_substeps=int(sc.plant.substeps),
-            sensor=np.array([sensor.sigma, sensor.dropout, sensor.outlier_probability,
-                             sensor.outlier_scale, sensor.resolution]),
-            faulty=sensor.faulty, observer=OBSERVERS[sc.observer],
-            disc=DISCRETISATIONS.index(disc),
-            obs_substeps=int(e.substeps if sc.observer == "eaob" else nc.substeps),
-            theta0=sc.model.theta_scale * np.array(r.theta, dtype=float),
-            Q=np.stack([as_matrix(e.master.Q), as_matrix(e.slave.Q)]),
-            R_d=np.stack([Ri if disc == "discrete" else Ri / sc.dt for Ri in R]),
-            R_inv=np.stack([np.linalg.inv(Ri) for Ri in R]),
-            P0=np.stack([as_matrix(e.master.P0), as_matrix(e.slave.P0)]),
-            f0=np.stack([np.array(e.master.f0, dtype=float), np.array(e.slave.f0, dtype=float)]),
-            gate=gate_threshold(e.gate, n),
-            K1=np.stack([as_matrix(nc.master.K1), as_matrix(nc.slave.K1)]),
-            K2=np.stack([as_matrix(nc.master.K2), as_matrix(nc.slave.K2)]),
-            sing_threshold=float(nc.singular_threshold), damping=float(nc.damping),
-            K_mc=as_matrix(gm.K_mc), K_mic=as_matrix(gm.K_mic), K_md=as_matrix(gm.K_md),
-            K_mp=as_matrix(gm.K_mp), K_sd=as_matrix(gs.K_sd), K_sp=as_matrix(gs.K_sp),
-            q_ref=np.array(gm.q_ref, dtype=float) if gm.q_ref else np.zeros(n),
+            dt=float(sy.dt), geo=np.array(sy.model.params, dtype=float),
+            theta=np.stack([p.theta for p in plants]), q0=sy.q0, v0=sy.v0,
+            agent_kind=np.array([p.agent.kind for p in plants], dtype=np.int64), agent=agent,
+            plant_substeps=int(plants[0].substeps),
+            sensor=np.array([se.sigma, se.dropout, se.outlier_probability, se.outlier_scale,
+                             se.resolution]),
+            faulty=se.faulty, observer=OBSERVERS[sc.observer], disc=int(disc),
+            obs_substeps=int(st[0].substeps), theta0=np.array(theta0, dtype=float),
+            Q=Q, R_d=R_d, R_inv=R_inv, P0=P0, f0=f0, gate=float(gate), K1=K1, K2=K2,
+            sing_threshold=float(threshold), damping=float(damping),
+            K_mc=gm.gains.K_mc, K_mic=gm.gains.K_mic, K_md=gm.gains.K_md,
+            K_mp=gm.gains.K_mp, K_sd=gs.gains.K_sd, K_sp=gs.gains.K_sp,
+            q_ref=gm.q_ref,
             limits=np.array([lim.max_speed, lim.max_force, lim.max_innovation,
                              float(lim.max_failed_samples)]),
             positive_theta=True,
@@ -232,11 +236,11 @@ class CompiledEngine:
         rng, fault_rng = generators(sc.seed)
         # the reference draws master then slave every sample: n normals each from the noise
         # generator, and (with faults) n + 1 uniforms each from the fault generator
-        noise = (rng.standard_normal((steps, 2, n)) if sensor.sigma > 0.0
+        noise = (rng.standard_normal((steps, 2, n)) if se.sigma > 0.0
                  else np.zeros((1, 2, n)))
-        faults = (fault_rng.random((steps, 2, n + 1)) if sensor.faulty
+        faults = (fault_rng.random((steps, 2, n + 1)) if se.faulty
                   else np.zeros((1, 2, n + 1)))
-        return pr, Draws(noise, faults), layout
+        return pr, Draws(noise, faults), LAYOUT
 
     def run(self, sc: Scenario, system: TeleopSystem | None = None) -> Outcome:
         """Run ``sc`` in a thread without the GIL, so that this (main) thread stays free to
