@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from teleobs.cli import main
 from teleobs.simulation import SIGNALS, Trajectory
@@ -21,10 +22,61 @@ def test_list_prints_one_line_per_preset(capsys):
 
 
 def test_keys_prints_every_key(capsys):
-    assert main(["keys"]) == 0
+    assert main(["keys", "--markdown"]) == 0
     out = capsys.readouterr().out
     for key in ("`duration`", "`environment.stiffness`", "`eaob.slave.Q`", "`model.theta_scale`"):
         assert key in out
+
+
+def test_keys_for_a_terminal_fit_100_columns_and_filter(capsys):
+    from teleobs.scenarios import scenario_keys
+
+    assert main(["keys"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert max(len(line) for line in lines) <= 100
+    heads = [line.split()[0] for line in lines if not line.startswith(" ")]
+    assert heads == [key for key, *_ in scenario_keys()]
+    assert main(["keys", "stiff"]) == 0
+    assert capsys.readouterr().out.splitlines()[0].startswith("environment.stiffness  [N/m]")
+    assert main(["keys", "eaob.*.R"]) == 0
+    heads = [line.split()[0] for line in capsys.readouterr().out.splitlines()
+             if not line.startswith(" ")]
+    assert heads == ["eaob.master.R", "eaob.slave.R"]
+    assert main(["keys", "nothing-like-it"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "teleobs: error: no scenario key matches 'nothing-like-it' (see `teleobs keys`)")
+
+
+def test_show_prints_a_preset_that_runs_the_same_bit_for_bit(tmp_path, capsys):
+    from teleobs.simulation import Trajectory
+
+    assert main(["show", "paper/both"]) == 0
+    (tmp_path / "x.toml").write_text(capsys.readouterr().out)
+    common = ["--set", "duration=0.3"]
+    assert main(["run", str(tmp_path / "x.toml"), *common, "--out", str(tmp_path / "a")]) == 0
+    assert main(["run", "paper/both", *common, "--out", str(tmp_path / "b")]) == 0
+    a = Trajectory.load(tmp_path / "a" / "trajectory.npz")
+    b = Trajectory.load(tmp_path / "b" / "trajectory.npz")
+    for name, signal in a.signals.items():
+        np.testing.assert_array_equal(signal, b.signals[name])
+
+
+@pytest.mark.parametrize("setting, hint", [
+    ("stiffness=3", "(did you mean 'environment.stiffness'?)"),
+    ("R=[1e-7,1e-7]", "(did you mean 'eaob.master.R', or 'eaob.slave.R'?)"),
+])
+def test_a_keys_last_part_gets_a_did_you_mean(tmp_path, capsys, setting, hint):
+    assert main(["run", "paper/nominal", "--set", setting, "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip().endswith(f": unknown key {hint}")
+
+
+def test_a_misspelt_section_names_the_file(tmp_path, capsys):
+    path = tmp_path / "my.toml"
+    path.write_text("[enviroment]\nstiffness = 3\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"teleobs: error: {path}: [enviroment]: unknown section (did you mean 'environment'?)")
+    assert not (tmp_path / "o").exists()
 
 
 def test_run_writes_the_three_files(tmp_path, capsys):

@@ -104,7 +104,7 @@ CASES = {
     "toml: table 40 deep under a value": (_file(SHORT + "[robot" + ".kind" * 40 + "]\n"),
                                           "robot.kind = (nested more than 8 levels)"),
     "toml: unknown table 40 deep": (_file(SHORT + "[a" + ".a" * 40 + "]\n"),
-                                    "a = (nested more than 8 levels): unknown key"),
+                                    "[a]: unknown section"),
     "--set inline table 30000 deep": (_set("robot={" + DOTTED + " = 1}"),
                                       "a dotted key with 30000 dots"),
     "toml: list 300 deep under a key": (_file(SHORT + "[robot]\nq0 = " + "[" * 300 + "]" * 300
@@ -364,7 +364,7 @@ def test_every_scenario_key_has_a_malformed_case(tmp_path, capsys):
     (``teleobs: error: KEY = …``), so a new key needs a case here. Judged on the errors the
     cases really give, not on the text of the table: a key merely named in another key's
     message (``only for environment.kind = 'wall'``) does not count."""
-    assert main(["keys"]) == 0
+    assert main(["keys", "--markdown"]) == 0
     listed = re.findall(r"^\| `([^`]+)` \|", capsys.readouterr().out, flags=re.M)
     assert listed == [key for key, *_ in scenario_keys()]  # the table is the key registry
     refused = set()

@@ -19,7 +19,7 @@ def test_python_example_runs(tmp_path):
 def test_key_table_matches_teleobs_keys(capsys):
     from teleobs.cli import main
 
-    main(["keys"])
+    main(["keys", "--markdown"])
     table = capsys.readouterr().out
     text = README.read_text()
     begin, end = text.index("<!-- keys:begin -->\n"), text.index("<!-- keys:end -->")

@@ -14,9 +14,12 @@ Exit codes: 0 a completed simulation (also one that diverged: that is a result),
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import shlex
 import sys
+import textwrap
+import time
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -57,7 +60,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"teleobs {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="the presets, one line each")
-    sub.add_parser("keys", help="every scenario key with its unit, default and meaning")
+    keys = sub.add_parser("keys", help="every scenario key with its unit, default and meaning")
+    keys.add_argument("pattern", nargs="?", help="only the keys containing this text (or "
+                      "matching this glob, e.g. 'eaob.*.R')")
+    keys.add_argument("--markdown", action="store_true", help="the whole table in Markdown "
+                      "(as in the README)")
+    show = sub.add_parser("show", help="a preset (or scenario file) as the TOML of every key")
+    show.add_argument("scenario", help="a preset id (see `teleobs list`) or a TOML file")
     run = sub.add_parser("run", help="simulate one scenario and save trajectory, scenario, metrics")
     run.add_argument("scenario", help="a preset id (see `teleobs list`) or a TOML file")
     run.add_argument("--observer", choices=sorted(OBSERVERS), help="observer on both sides")
@@ -144,12 +153,33 @@ def cmd_list() -> int:
     return 0
 
 
-def cmd_keys() -> int:
-    """Print the scenario reference as a Markdown table."""
-    print("| key | unit | default | meaning |\n|---|---|---|---|")
-    for key, unit, default, doc in scenario_keys():
+def cmd_keys(pattern: str | None = None, markdown: bool = False) -> int:
+    """Print the scenario reference: for a terminal, each key on a line with its unit and
+    default and its meaning wrapped below it (100 columns); ``markdown``: the README's table;
+    ``pattern``: only the keys containing it, or matching it as a glob."""
+    rows = scenario_keys()
+    if pattern is not None:
+        glob = any(c in pattern for c in "*?[")
+        rows = [r for r in rows
+                if (fnmatch.fnmatchcase(r[0], pattern) if glob else pattern in r[0])]
+        if not rows:
+            return _fail(f"no scenario key matches {pattern!r} (see `teleobs keys`)")
+    if markdown:
+        print("| key | unit | default | meaning |\n|---|---|---|---|")
+    for key, unit, default, doc in rows:
         shown = json.dumps(list(default) if isinstance(default, tuple) else default)
-        print(f"| `{key}` | {unit} | `{shown}` | {doc} |")
+        if markdown:
+            print(f"| `{key}` | {unit} | `{shown}` | {doc} |")
+            continue
+        head = f"{key}  [{unit}]  default {shown}"
+        print(head if len(head) <= 100 else head[:99] + "…")
+        print(textwrap.fill(doc, 100, initial_indent="    ", subsequent_indent="    "))
+    return 0
+
+
+def cmd_show(scenario: str) -> int:
+    """Print a preset or scenario file, every key resolved, as TOML that loads back to it."""
+    print(dump_scenario(load_scenario(scenario)), end="")
     return 0
 
 
@@ -254,7 +284,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return _fail(str(exc))
     resumed = f", {result['resumed']} kept from the interrupted sweep" if result["resumed"] else ""
     points = f"{result['points']} grid point{'' if result['points'] == 1 else 's'}"
-    print(f"{result['runs']} runs ({points} × {args.seeds} seeds) in {result['seconds']:.1f} s"
+    runs = f"{result['runs']} run{'' if result['runs'] == 1 else 's'}"
+    seeds = f"{args.seeds} seed{'' if args.seeds == 1 else 's'}"
+    print(f"{runs} ({points} × {seeds}) in {result['seconds']:.1f} s"
           f"{resumed}")
     print(result["summary_md"], end="")
     print(f"wrote {args.out}/runs.csv, summary.csv, summary.md, sweep.json")
@@ -265,10 +297,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """Re-create the paper's study into ``--out``."""
     from .report import reproduce
 
+    start = time.monotonic()
     result = reproduce(args.out, seeds=args.seeds, jobs=args.jobs, duration=args.duration,
                        force=args.force, engine=args.engine, command=_command_line(args))
-    print(f"{result['passed']} of {len(result['claims'])} claims pass "
-          f"({result['seconds']:.0f} s):")
+    print(f"{result['passed']} of {len(result['claims'])} claims pass (runs "
+          f"{result['seconds']:.0f} s, everything with the figures "
+          f"{time.monotonic() - start:.0f} s):")
     for c in result["claims"]:
         print(f"  {c['id']} {'pass' if c['passed'] else 'FAIL'}  {c['case']}: {c['claim']}")
     print(f"wrote {args.out}/report.html, claims.md, metrics.md, discretisation.md, figures")
@@ -329,7 +363,9 @@ def _command(args: argparse.Namespace) -> int:
     if args.command == "list":
         return cmd_list()
     if args.command == "keys":
-        return cmd_keys()
+        return cmd_keys(args.pattern, args.markdown)
+    if args.command == "show":
+        return cmd_show(args.scenario)
     if args.command == "reproduce":
         return cmd_reproduce(args)
     if args.command == "sweep":

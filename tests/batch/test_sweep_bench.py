@@ -74,3 +74,15 @@ def test_bench_json(tmp_path, capsys):
     assert main(["bench", "--quick", "--json", str(path)]) == 0
     assert "eaob_step_us" in capsys.readouterr().out
     assert "closed_loop_step_us" in json.loads(path.read_text())
+
+
+def test_sweep_tables_show_text_bare_and_count_in_words(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert main(["sweep", "paper/nominal", "--seeds", "1", "--set", "duration=0.05",
+                 "--set", "observer=eaob", "--set", "observer=nicosia", "--engine",
+                 "reference", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("2 runs (2 grid points × 1 seed) in ")
+    rows = (out / "summary.md").read_text().splitlines()[2:]
+    assert [row.split(" | ")[1] for row in rows] == ["eaob", "nicosia"]
+    assert all("--engine reference" in r["command"] for r in _rows(out / "runs.csv"))

@@ -397,6 +397,11 @@ def _run_and_write(output: Output, staging: Path, specs: list[tuple[int, RunSpec
             "resumed": len(done), "summary": summary_rows, "summary_md": summary_md}
 
 
+def _grid_value(value: Any) -> str:
+    """A grid value in a table: text as it is, anything else as JSON (``[1.5, 1.0]``)."""
+    return value if isinstance(value, str) else json.dumps(value)
+
+
 def _tables(specs: list[tuple[int, RunSpec]], points: list[dict[str, Any]], gkeys: list[str],
             metrics: dict[str, dict[str, Any]]) -> tuple[list[dict], list[dict]]:
     """A row per run and a row per grid point (mean and 95% interval over seeds)."""
@@ -405,7 +410,7 @@ def _tables(specs: list[tuple[int, RunSpec]], points: list[dict[str, Any]], gkey
     for i, spec in specs:
         m = metrics[spec.key]
         point = points[i]
-        row = {"point": i, **{k: json.dumps(point.get(k)) for k in gkeys},
+        row = {"point": i, **{k: _grid_value(point.get(k)) for k in gkeys},
                "observer": spec.observer, "seed": spec.seed, "status": m["status"],
                "t_diverged": m["t_diverged"], **{c: _value(m, c) for c in cols},
                "command": spec.command()}
@@ -415,7 +420,7 @@ def _tables(specs: list[tuple[int, RunSpec]], points: list[dict[str, Any]], gkey
         by_point.setdefault(i, []).append(metrics[s.key])
     for i, point in enumerate(points):
         ms = by_point.get(i, [])
-        row = {"point": i, **{k: json.dumps(point.get(k)) for k in gkeys}, "runs": len(ms),
+        row = {"point": i, **{k: _grid_value(point.get(k)) for k in gkeys}, "runs": len(ms),
                "ok": sum(m["status"] == "ok" for m in ms),
                "unsettled": sum(m["status"] == "unsettled" for m in ms),
                "diverged": sum(m["status"] == "diverged" for m in ms)}

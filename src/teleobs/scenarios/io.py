@@ -96,6 +96,13 @@ def load_scenario(ref: str | Path, overrides: dict[str, Any] | None = None) -> S
                             f"most {MAX_NESTING} levels deep)") from None
     except ValueError as exc:  # an integer beyond Python's int-string limit
         raise ScenarioError(f"{_show_path(path)}: {_toml_value_error(exc)}") from None
+    if isinstance(data, dict):
+        # the file's own keys first, so that the message can name the file (this recurses only
+        # into known sections, so the nesting of unknown values does not matter)
+        try:
+            _reject_unknown(data, Scenario, "")
+        except ScenarioError as exc:
+            raise ScenarioError(f"{_show_path(path)}: {exc}") from None
     return scenario_from_dict(data, overrides)
 
 
@@ -601,6 +608,9 @@ def _reject_unknown(data: dict[str, Any], cls: type, prefix: str) -> None:
     for key, value in data.items():
         if key not in fields:
             valid = [prefix + k for k in fields]
+            if isinstance(value, dict):  # a whole section: name it, not its contents
+                raise ScenarioError(f"[{_key_text(prefix + str(key))}]: unknown section"
+                                    f"{_suggest(prefix + str(key), valid)}")
             raise ScenarioError(f"{_key_text(prefix + str(key))} = {_show(value)}: unknown key"
                                 f"{_suggest(prefix + str(key), valid)}")
         default = getattr(defaults, key)
@@ -691,7 +701,20 @@ def _deep_copy(data: Any) -> Any:
 
 
 def _suggest(word: str, options: list[str]) -> str:
+    """`` (did you mean 'x'?)``: the closest option, or else the key whose last part the word
+    is (or is close to: ``stiffness`` → ``environment.stiffness``)."""
     close = difflib.get_close_matches(word, options, n=1, cutoff=0.5)
+    if not close and "." not in word:
+        keys = [k for k, *_ in scenario_keys()]
+        tails: dict[str, list[str]] = {}
+        for k in keys:
+            tails.setdefault(k.rsplit(".", 1)[-1], []).append(k)
+        tail = difflib.get_close_matches(word, list(tails), n=1, cutoff=0.8)
+        if tail:
+            close = tails[tail[0]][:1]
+            more = tails[tail[0]][1:]
+            if more:
+                return f" (did you mean {close[0]!r}, or {', '.join(map(repr, more))}?)"
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
