@@ -21,6 +21,13 @@ def test_list_prints_one_line_per_preset(capsys):
                                                    "ur5/contact"]
 
 
+def test_the_summary_shows_no_theta_estimate_for_nicosia(tmp_path, capsys):
+    assert main(["run", "paper/nominal", "--observer", "nicosia", "--set", "duration=0.05",
+                 "--out", str(tmp_path / "n")]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("final theta"))
+    assert line == "final theta^: – (nicosia does not estimate theta; its model uses (1, 2))"
+
+
 def test_keys_prints_every_key(capsys):
     assert main(["keys", "--markdown"]) == 0
     out = capsys.readouterr().out

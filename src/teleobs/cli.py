@@ -250,8 +250,12 @@ def _summary(name: str, traj: Trajectory, m: dict[str, Any], out: Path) -> None:
     print(f"  estimation      f_e - f_e^   {_fmt(m['f_e_estimation_rms']['second_half'])} N")
     print(f"  position        Z_m - Z_s    "
           f"{_fmt(m['position_tracking_rms']['second_half'], 1e3)} mm")
-    print(f"final theta^: master {_fmt(m['final_theta_m_hat'] or [])}, "
-          f"slave {_fmt(m['final_theta_s_hat'] or [])}")
+    if OBSERVERS[traj.observer].estimates_theta:
+        print(f"final theta^: master {_fmt(m['final_theta_m_hat'] or [])}, "
+              f"slave {_fmt(m['final_theta_s_hat'] or [])}")
+    else:
+        print(f"final theta^: – ({traj.observer} does not estimate theta; its model uses "
+              f"{_fmt(m['final_theta_m_hat'] or [])})")
     sm = m["samples"]
     print(f"samples missing / rejected: master {sm['master']['missing']} / "
           f"{sm['master']['rejected']}, slave {sm['slave']['missing']} / "

@@ -17,6 +17,8 @@ def test_observer_conforms(name, side, disc):
     model = build_model(sc)
     obs = build_observer(sc, model, side)
     assert isinstance(obs, OBSERVERS[name])
+    # whether its θ is an estimate: the run summary and the report show "–" where it is not
+    assert OBSERVERS[name].estimates_theta is (name == "eaob")
     check_observer(obs, np.array([0.3, 0.9]), sc.dt, model.n_task, model.n_theta)
     # and at the paper's singular start
     check_observer(obs, np.zeros(2), sc.dt, model.n_task, model.n_theta, steps=10)

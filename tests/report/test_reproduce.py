@@ -41,6 +41,9 @@ def test_every_output_is_written(out):
     robots = (out / "robots.md").read_text()
     for preset in ("panda/payload", "ur5/contact"):
         assert robots.count(f"| {preset} |") == 2  # a row per observer
+        # θ̂ column: a number for the EAOB, "–" for Nicosia, which does not estimate θ
+        nicosia = next(r for r in robots.splitlines() if r.startswith(f"| {preset} | nicosia"))
+        assert nicosia.split(" | ")[5] == "–"
     claims = json.loads((out / "claims.json").read_text())
     assert [c["id"] for c in claims] == [f"C{i}" for i in range(1, 9)]
     for c in claims:

@@ -110,6 +110,9 @@ class ExtendedActiveObserver:
     force_sign : +1 on the master (estimates ``f_h``), −1 on the slave (estimates ``f_e``).
     """
 
+    #: θ is a state: ``ForceEstimate.theta`` is an estimate
+    estimates_theta = True
+
     def __init__(self, model: ManipulatorModel, settings: EaobSettings, force_sign: float):
         if settings.discretisation not in DISCRETISATIONS:
             raise ValueError(f"unknown EAOB discretisation {settings.discretisation!r}; "

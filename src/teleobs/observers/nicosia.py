@@ -151,6 +151,9 @@ class NicosiaObserver:
     """Nicosia observer on one arm (module docstring). Inputs: `Measurement`; outputs:
     `ForceEstimate` (``theta`` is the fixed nominal one); state: `NicosiaState`."""
 
+    #: θ is the nominal one: ``ForceEstimate.theta`` is not an estimate
+    estimates_theta = False
+
     def __init__(self, model: ManipulatorModel, settings: NicosiaSettings, force_sign: float):
         self.model = model
         self.settings = settings

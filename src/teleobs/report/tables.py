@@ -6,6 +6,7 @@ from typing import Any
 
 from ..batch.stats import summarise
 from ..metrics import ERRORS
+from ..observers import OBSERVERS
 
 AXES = (1, 2)
 
@@ -114,7 +115,8 @@ def robots_markdown(rows: list[tuple[str, str, dict[str, Any], float]]) -> str:
         status = m["status"] + (f" at {m['t_diverged']:.3g} s" if m["t_diverged"] else "")
         lines.append("| " + " | ".join([
             pid, obs, status, vec(m["f_e_estimation_rms"]["second_half"]),
-            vec(m["force_tracking_rms"]["second_half"]), vec(m["final_theta_s_hat"]),
+            vec(m["force_tracking_rms"]["second_half"]),
+            vec(m["final_theta_s_hat"] if OBSERVERS[obs].estimates_theta else None),
             f"{mass:g}", vec(m["final_f_e"]), vec(m["final_f_e_hat"])]) + " |")
     return "\n".join(lines) + "\n"
 
