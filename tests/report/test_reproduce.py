@@ -49,6 +49,10 @@ def test_every_output_is_written(out):
     for c in claims:
         assert c["measured"] and len(c["measured"]) == len(c["threshold"]) == len(c["checks"])
         assert c["passed"] == all(c["checks"])
+    # metrics.md: θ̂ columns are numbers for the EAOB and "–" for Nicosia (not an estimate)
+    for row in (out / "metrics.md").read_text().splitlines()[2:]:
+        cells = row.split(" | ")
+        assert (cells[-2:] == ["–, –", "–, – |"]) is (cells[1] == "nicosia"), row
     csv_lines = (out / "metrics.csv").read_text().strip().splitlines()
     assert len(csv_lines) == 1 + 8
     study = (out / "discretisation.md").read_text()

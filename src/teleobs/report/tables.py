@@ -38,8 +38,10 @@ def metrics_rows(groups: dict[tuple[str, str], list[dict[str, Any]]]) -> list[di
                                                             else s.half_width[i - 1])
         for side in ("m", "s"):
             s = summarise(runs, f"final_theta_{side}_hat")
+            # "–" (None) for an observer that does not estimate θ
+            known = s.mean is not None and OBSERVERS[obs].estimates_theta
             for i in AXES:
-                row[f"final_theta_{side}_hat.{i}"] = None if s.mean is None else s.mean[i - 1]
+                row[f"final_theta_{side}_hat.{i}"] = s.mean[i - 1] if known else None
         rows.append(row)
     return rows
 
