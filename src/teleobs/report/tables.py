@@ -39,9 +39,9 @@ def metrics_rows(groups: dict[tuple[str, str], list[dict[str, Any]]]) -> list[di
         for side in ("m", "s"):
             s = summarise(runs, f"final_theta_{side}_hat")
             # "–" (None) for an observer that does not estimate θ
-            known = s.mean is not None and OBSERVERS[obs].estimates_theta
+            mean = s.mean if OBSERVERS[obs].estimates_theta else None
             for i in AXES:
-                row[f"final_theta_{side}_hat.{i}"] = s.mean[i - 1] if known else None
+                row[f"final_theta_{side}_hat.{i}"] = None if mean is None else mean[i - 1]
         rows.append(row)
     return rows
 
