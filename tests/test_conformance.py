@@ -131,3 +131,12 @@ def test_the_checks_can_fail(rng):
     with pytest.raises(AssertionError, match="differs"):
         conformance.check_controller(Leaky(), _estimate(model, rng), SlaveToMaster(np.ones(2)),
                                      1e-3, 2)
+
+
+def test_an_agent_kind_without_a_law_is_an_error_not_a_divergence():
+    from teleobs.interaction.forces import agent_force
+    from teleobs.simulation.engines import NUMERICAL_ERRORS
+
+    with pytest.raises(NotImplementedError, match="unknown agent kind"):
+        agent_force(99, np.ones(3), 0.0, np.zeros(2), np.zeros(2), np.empty(2), 2)
+    assert not issubclass(NotImplementedError, NUMERICAL_ERRORS)

@@ -37,7 +37,8 @@ def agent_force(kind, params, t, z, zdot, out, m):
         for i in range(m):
             out[i] = params[0] * max(depth, 0.0) * params[1 + m + i]
     else:
-        raise ValueError("unknown agent kind: interaction.forces.agent_force has no such law")
+        # not a ValueError: the loops take those for numerical trouble (a divergence); this is a bug
+        raise NotImplementedError("unknown agent kind: agent_force has no such law")
 
 
 __all__ = ["FILTERED_STEP", "SPRING", "WALL", "agent_force"]
