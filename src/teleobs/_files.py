@@ -37,7 +37,7 @@ from typing import Any
 #: the file that marks a directory as written by teleobs (JSON: kind, command, version, time)
 MARKER = ".teleobs-run"
 #: what --force may replace (an interrupted sweep's DIR.partial is "sweep-partial")
-OUTPUT_KINDS = ("run", "sweep", "reproduce")
+OUTPUT_KINDS = ("run", "sweep", "reproduce", "plot", "animation")
 KINDS = (*OUTPUT_KINDS, "sweep-partial")
 #: places no output goes, whatever --force says (checked on the resolved path)
 SYSTEM_DIRS = ("/bin", "/boot", "/dev", "/etc", "/lib", "/lib32", "/lib64", "/libx32", "/proc",

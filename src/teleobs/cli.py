@@ -6,6 +6,7 @@
                 --out DIR [--force]
     teleobs reproduce --out DIR [--seeds N] [--jobs J] [--duration S] [--force]
     teleobs sweep SCENARIO --seeds N [--set KEY=VALUE]... [--jobs J] --out DIR [--force|--resume]
+    teleobs animate RUN_DIR [--out DIR] [--format gif|mp4] [--speed X] [--fps N] [--force]
 
 Exit codes: 0 a completed simulation (also one that diverged: that is a result), 2 bad input,
 130 interrupted (Ctrl-C or SIGTERM; nothing half-written is left).
@@ -32,9 +33,11 @@ from ._files import (
     guarded_stdout,
     prepare_output,
     silence_stdout,
+    write_marker,
 )
 from .metrics import compute_metrics, finite_or_none
 from .observers import OBSERVERS
+from .report.rundir import RunDirError
 from .scenarios import (
     ScenarioError,
     dump_scenario,
@@ -81,6 +84,13 @@ def _parser() -> argparse.ArgumentParser:
                      help="auto (default): the compiled loop where it supports the scenario, "
                           "else the readable one; fast: the compiled loop, or an error; "
                           "reference: the readable loop")
+    run.add_argument("--plot", action="store_true", help="also draw the run's figures into "
+                     "OUT/plots (as `teleobs plot`)")
+    plot = sub.add_parser("plot", help="a run's figures (PNG and PDF) from its trajectory.npz")
+    plot.add_argument("run_dir", metavar="RUN_DIR", help="a directory written by `teleobs run`")
+    plot.add_argument("--out", type=str, help="output directory (default RUN_DIR/plots; must not "
+                      "exist, unless --force)")
+    plot.add_argument("--force", action="store_true", help="replace an existing output directory")
     sw = sub.add_parser("sweep", help="one scenario over seeds (and a grid of --set values)")
     sw.add_argument("scenario", help="a preset id or a TOML file")
     sw.add_argument("--seeds", type=_positive_int, required=True, help="seeds 0 … N-1 per point")
@@ -108,6 +118,21 @@ def _parser() -> argparse.ArgumentParser:
                      help="length of each run in s (default 10)")
     rep.add_argument("--force", action="store_true", help="replace an existing output directory")
     rep.add_argument("--engine", choices=ENGINE_CHOICES, default="auto", help="as for run")
+    an = sub.add_parser("animate", help="a saved run as an animation: a GIF (or MP4) and a "
+                        "self-contained HTML player")
+    an.add_argument("run_dir", metavar="RUN_DIR", help="a directory made by `teleobs run --out`")
+    an.add_argument("--out", type=str, help="output directory (default RUN_DIR/animation; must "
+                    "not exist, unless --force)")
+    an.add_argument("--format", choices=("gif", "mp4"), default="gif",
+                    help="the video beside animation.html (default gif; mp4 needs "
+                         "pip install -e \".[video]\")")
+    an.add_argument("--speed", type=_positive_float, default=1.0,
+                    help="simulated seconds per second shown (default 1: real time)")
+    an.add_argument("--fps", type=_positive_int, default=20,
+                    help="frames per second, at most 50 (default 20)")
+    an.add_argument("--force", action="store_true", help="replace an existing output directory")
+    an.add_argument("--still", type=float, metavar="T", help="also write still.png, the frame at "
+                    "simulated time T s")
     return p
 
 
@@ -196,12 +221,33 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides["seed"] = args.seed
     sc = load_scenario(args.scenario, overrides)
     engine = choose(sc, args.engine)  # before the output exists: a refusal writes nothing
+    from .batch.jobs import RunProgress
+
     with prepare_output(args.out, args.force, "run", _command_line(args)) as output:
-        traj = simulate(sc, engine=engine.name)
+        line = RunProgress(sc.duration)  # on a terminal, once the run has taken 2 s
+        try:
+            traj = simulate(sc, engine=engine.name, progress=line if line.enabled else None)
+        finally:
+            line.finish()
         metrics = compute_metrics(traj)
-        _write_atomically(output, traj, dump_scenario(sc), metrics)
+        _write_atomically(output, traj, dump_scenario(sc), metrics, args.plot)
     _summary(sc.name, traj, metrics, output.path)
     print(f"teleobs: engine {traj.engine}", file=sys.stderr, flush=True)
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """Draw a run's figures (`report.runplot.FIGURES`) into ``--out`` in one move."""
+    from .report.rundir import load_run
+    from .report.runplot import plot_run
+
+    traj = load_run(args.run_dir)
+    out = args.out if args.out is not None else str(Path(args.run_dir) / "plots")
+    with prepare_output(out, args.force, "plot", _command_line(args)) as output:
+        with output.writing() as tmp:
+            written = plot_run(traj, tmp)
+    names = sorted({p.stem for p in written})
+    print(f"wrote {output.path}/{{{','.join(names)}}}.png and .pdf")
     return 0
 
 
@@ -224,8 +270,15 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def _write_atomically(output: Output, traj: Trajectory, scenario_toml: str,
-                      metrics: dict[str, Any]) -> None:
+                      metrics: dict[str, Any], plot: bool = False) -> None:
     with output.writing() as tmp:
+        if plot:
+            from .report.runplot import plot_run
+
+            (tmp / "plots").mkdir()
+            plot_run(traj, tmp / "plots")
+            # so that `teleobs plot OUT --force` may replace them
+            write_marker(tmp / "plots", "plot", shlex.join(["teleobs", "plot", str(output.path)]))
         traj.save(tmp / "trajectory.npz")
         (tmp / "scenario.toml").write_text(scenario_toml, encoding="utf-8")
         (tmp / "metrics.json").write_text(
@@ -264,7 +317,8 @@ def _summary(name: str, traj: Trajectory, m: dict[str, Any], out: Path) -> None:
         c = m["covariance"]
         print(f"covariance P: smallest eigenvalue {_fmt(c['min_eigenvalue'])}, largest "
               f"condition number {_fmt(c['max_condition'])} (master, slave)")
-    print(f"wrote {out}/trajectory.npz, scenario.toml, metrics.json")
+    plots = ", plots/" if (out / "plots").is_dir() else ""
+    print(f"wrote {out}/trajectory.npz, scenario.toml, metrics.json{plots}")
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -313,6 +367,42 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_animate(args: argparse.Namespace) -> int:
+    """Animate the run in ``RUN_DIR`` into ``--out`` (default ``RUN_DIR/animation``): every
+    check (the run, the request, the place) first, then the directory in one move."""
+    from .batch.jobs import ProgressBar
+    from .report import animate as anim
+    from .report.rundir import load_run
+
+    formats = (args.format, "html")
+    out = args.out if args.out is not None else str(Path(args.run_dir) / "animation")
+    try:
+        traj = load_run(args.run_dir)
+        anim.check_request(formats, args.speed, args.fps, float(traj.t[-1]))
+    except (RunDirError, anim.AnimationError, anim.VideoUnavailable) as exc:
+        return _fail(str(exc))
+    t_last = float(traj.t[-1])
+    if args.still is not None and not 0.0 <= args.still <= t_last:
+        return _fail(f"--still = {args.still:g}: not within the run, 0 … {t_last:g} s")
+    run_real, out_real = Path(args.run_dir).resolve(), Path(out).resolve()
+    if out_real == run_real or out_real in run_real.parents:
+        return _fail(f"--out = {out!r}: holds the run it would animate; name another directory")
+    command = _command_line(argparse.Namespace(**{**vars(args), "scenario": args.run_dir,
+                                                  "run_dir": None}))
+    try:
+        with prepare_output(out, args.force, "animation", command) as output, \
+                output.writing() as tmp:
+            anim.animate(traj, tmp, formats, args.speed, args.fps, ProgressBar("animate"),
+                         args.still)
+    except anim.AnimationError as exc:
+        return _fail(str(exc))
+    n = anim.frame_count(float(traj.t[-1]), args.speed, args.fps)
+    still = f", {anim.STILL}" if args.still is not None else ""
+    print(f"wrote {output.path}/{anim.FILES[args.format]}, {anim.FILES['html']}{still} ({n} "
+          f"frames at {args.fps} per second, {args.speed:g}× real time)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``teleobs`` console script (also callable in-process).
 
@@ -344,7 +434,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     try:
         with guarded_stdout():
             return _command(args)
-    except (ScenarioError, OutputError, EngineError) as exc:
+    except (ScenarioError, OutputError, EngineError, RunDirError) as exc:
         return _fail(str(exc))
     except Interrupted as exc:
         print(f"teleobs: {exc}", file=sys.stderr)
@@ -372,8 +462,12 @@ def _command(args: argparse.Namespace) -> int:
         return cmd_show(args.scenario)
     if args.command == "reproduce":
         return cmd_reproduce(args)
+    if args.command == "plot":
+        return cmd_plot(args)
     if args.command == "sweep":
         return cmd_sweep(args)
+    if args.command == "animate":
+        return cmd_animate(args)
     if args.command == "bench":
         from .bench import main as bench_main
 

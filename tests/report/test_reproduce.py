@@ -1,23 +1,16 @@
 """`teleobs reproduce` end to end on short runs, and its report in a real headless browser."""
 
 import json
-import os
 import re
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
+from browser import FLAGS, chromium
+from PIL import Image
 
 from teleobs.batch import RunSpec, run_all
 from teleobs.cli import main
-from teleobs.report.figures import paper_figure
-from teleobs.scenarios import load_scenario
-from teleobs.simulation import simulate
-
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                  "--no-first-run", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync"]
 
 
 @pytest.fixture(scope="module")
@@ -66,25 +59,60 @@ def test_existing_output_is_refused(out, capsys):
     assert "already exists" in capsys.readouterr().err
 
 
+
+def test_report_links_and_contents(out):
+    page = (out / "report.html").read_text()
+    ids = set(re.findall(r'id="([^"]+)"', page))
+    hrefs = re.findall(r'href="([^"]+)"', page)
+    anchors = [h[1:] for h in hrefs if h.startswith("#")]
+    files = [h for h in hrefs if not h.startswith("#")]
+    # a table of contents whose every entry has its target
+    assert '<nav class="toc">' in page and len(anchors) >= 10
+    assert all(a in ids for a in anchors), set(anchors) - ids
+    # the PNG and PDF of every figure, beside the report
+    assert files and all((out / f).is_file() for f in files), [f for f in files
+                                                               if not (out / f).is_file()]
+    # the paper's case order, then the robots
+    order = [page.index(f'id="{c}"') for c in ("paper-nominal", "paper-params", "paper-noise",
+                                               "paper-both", "panda-payload", "ur5-contact")]
+    assert order == sorted(order)
+    # a figure's title is in its image only: no caption repeats it
+    assert "The master side performance" not in page.split("<figure", 1)[1]
+    # the animation of paper/nominal, embedded, with its player beside the report
+    assert 'src="data:image/gif;base64,' in page
+    assert "animation/animation.html" in files
+    # tables scroll inside their own box
+    assert page.count('<div class="scroll"><table') == 4
+
+
 def test_report_loads_in_a_headless_browser(out, tmp_path):
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    if chromium is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium is not installed (.ci/run installs it with apt)")
-        pytest.skip("chromium is not installed here")
+    exe = chromium()
     url = (out / "report.html").as_uri()
-    dom = subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'u1'}",
-                          "--dump-dom", url], capture_output=True, text=True, timeout=120).stdout
+    dom = subprocess.run([exe, *FLAGS, f"--user-data-dir={tmp_path / 'u1'}",
+                          "--window-size=700,1000", "--dump-dom", url], capture_output=True,
+                         text=True, timeout=120).stdout
+    # readable at 700 px: the page itself never scrolls sideways (tables scroll in their box)
+    width = re.search(r'data-width="(\d+)/(\d+)"', dom)
+    assert width and int(width.group(1)) <= int(width.group(2)) == 700, width
     loaded = re.search(r'data-images-loaded="(\d+)/(\d+)"', dom)
     assert loaded, "the page's load check did not run"
     ok, total = map(int, loaded.groups())
-    assert total == 22 and ok == total
+    # 16 paper figures, 4 comparisons, 2 robots, 7 per-run figures for each of 6 cases, and
+    # the animation
+    assert total == 22 + 6 * 7 + 1 and ok == total
     assert '<table id="claims">' in dom and "C8" in dom
-    shot = tmp_path / "shot.png"
-    subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'u2'}",
-                    "--window-size=1280,1600", f"--screenshot={shot}", url],
-                   capture_output=True, timeout=120)
-    assert shot.exists() and shot.stat().st_size > 20_000
+    for width in (700, 1280):
+        shot = tmp_path / f"shot{width}.png"
+        subprocess.run([exe, *FLAGS, f"--user-data-dir={tmp_path / 'u2'}",
+                        f"--window-size={width},1600", f"--screenshot={shot}", url],
+                       capture_output=True, timeout=120)
+        image = np.asarray(Image.open(shot).convert("L"), dtype=float)
+        assert image.shape == (1600, width)
+        # not blank: text and tables make dark pixels across the page's width and height
+        dark = image < 128
+        assert dark.mean() > 0.01
+        rows = np.flatnonzero(dark.any(axis=1))
+        assert rows.max() - rows.min() > 1000
 
 
 def test_results_do_not_depend_on_jobs():
@@ -94,15 +122,3 @@ def test_results_do_not_depend_on_jobs():
     assert list(one) == list(two)
     for key in one:
         assert json.dumps(one[key].metrics) == json.dumps(two[key].metrics)
-
-
-def test_diverged_run_is_drawn_up_to_divergence_with_a_calm_axis():
-    traj = simulate(load_scenario("paper/params", {"observer": "nicosia", "duration": 0.3}))
-    assert traj.status == "diverged"
-    fig = paper_figure(traj, "paper/params", "nicosia", "master")
-    ax = fig.axes[0]
-    lo, hi = ax.get_ylim()
-    calm = (traj.f_h - traj.f_e_hat)[traj.t <= 0.9 * traj.t_diverged, 0]
-    assert hi - lo < 2 * (np.ptp(calm) + 1.0)
-    assert ax.get_xlim() == (0.0, traj.duration)
-    assert any("diverged" in t.get_text() for t in ax.texts)

@@ -16,7 +16,7 @@ from typing import Any
 
 from .. import _signals
 from ..metrics import compute_metrics
-from ..scenarios import load_scenario
+from ..scenarios import Scenario, load_scenario
 from ..simulation import Trajectory, simulate
 
 
@@ -61,15 +61,57 @@ def _cli_value(v: Any) -> str:
     return str(v)
 
 
-def execute(spec: RunSpec) -> RunResult:
-    """Run one spec (in whatever process calls it)."""
-    sc = load_scenario(spec.preset, {**dict(spec.changes), "observer": spec.observer,
-                                     "seed": spec.seed})
+def _scenario(spec: RunSpec) -> Scenario:
+    return load_scenario(spec.preset, {**dict(spec.changes), "observer": spec.observer,
+                                       "seed": spec.seed})
+
+
+def execute(spec: RunSpec, progress: Callable[[float], None] | None = None) -> RunResult:
+    """Run one spec (in whatever process calls it); ``progress`` sees the simulated time
+    reached now and then (`simulate`)."""
+    sc = _scenario(spec)
     start = time.perf_counter()
-    traj = simulate(sc, engine=spec.engine)
+    traj = simulate(sc, engine=spec.engine, progress=progress)
     seconds = time.perf_counter() - start
     return RunResult(spec, compute_metrics(traj), traj if spec.keep_trajectory else None,
                      seconds)
+
+
+def durations(specs: list[RunSpec]) -> list[float]:
+    """The simulated duration of each spec (its scenario's ``duration``; the seed does not
+    change it, so that one scenario is loaded per other setting)."""
+    seen: dict[tuple[str, str, tuple[tuple[str, Any], ...]], float] = {}
+    out = []
+    for spec in specs:
+        key = (spec.preset, spec.observer, spec.changes)
+        if key not in seen:
+            seen[key] = float(_scenario(spec).duration)
+        out.append(seen[key])
+    return out
+
+
+#: in a worker process of `run_all`: the simulated time each run has reached, by the spec's
+#: position (shared memory made by the parent before it starts the pool; None without a bar)
+_reached: Any = None
+
+
+def _start_worker(reached: Any) -> None:
+    global _reached
+    _reached = reached
+    _signals.worker_defaults()
+
+
+def _execute_at(task: tuple[int, RunSpec]) -> tuple[int, RunResult]:
+    """`execute` in a worker, writing the simulated time reached into ``_reached[i]``."""
+    i, spec = task
+    reached = _reached
+    if reached is None:
+        return i, execute(spec)
+
+    def report(t: float) -> None:
+        reached[i] = t
+
+    return i, execute(spec, report)
 
 
 def available_cores() -> int:
@@ -82,13 +124,22 @@ def available_cores() -> int:
 
 def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
             progress: Callable[[int, int, str], None] | None = None,
-            on_result: Callable[[RunResult], None] | None = None) -> dict[str, RunResult]:
+            on_result: Callable[[RunResult], None] | None = None,
+            tick: float = 0.5) -> dict[str, RunResult]:
     """Run every spec, ``jobs`` worker processes at a time (all cores by default, never more).
 
-    ``on_result`` sees each result as it arrives (in completion order). An exception or an
-    interruption in the parent terminates the workers at once. Workers are started and
-    stopped with SIGINT and SIGTERM held back (`_signals.blocked`), so an interruption never
-    lands half-way through either and leaves no worker behind; workers end with the parent.
+    ``on_result`` sees each result as it arrives (in completion order), then ``progress``
+    sees ``(runs done, runs in all, key)``. A ``progress`` with a ``tick`` method (a
+    `ProgressBar`) is instead ticked with ``(done, total, fraction, workers, what)``, where
+    ``fraction`` is the share of the total simulated time done (the runs running included:
+    workers write the simulated time each run has reached into shared memory): after each
+    result, and every ``tick`` s while the parent waits (with one job, whenever the run
+    reports its time, `engines.PROGRESS_EVERY`).
+
+    An exception or an interruption in the parent terminates the workers at once. Workers are
+    started and stopped with SIGINT and SIGTERM held back (`_signals.blocked`), so an
+    interruption never lands half-way through either and leaves no worker behind; workers end
+    with the parent.
     """
     specs = list(specs)
     keys = [s.key for s in specs]
@@ -99,27 +150,67 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
         raise ValueError(f"jobs = {jobs}: must be between 1 and the {cores} cores available")
     jobs = min(jobs or cores, max(len(specs), 1))
     results: dict[str, RunResult] = {}
+    ticker = getattr(progress, "tick", None)
+    context = multiprocessing.get_context("fork")
+    # the simulated time each run has reached; no lock (a worker terminated while holding it
+    # would hang the parent): one double written by one worker at a time, read for display
+    reached: Any = context.RawArray("d", len(specs)) if ticker else None
+    lengths = durations(specs) if ticker else []
+    finished = [False] * len(specs)
+    count = 0
+
+    def redraw(what: str) -> None:
+        assert ticker is not None and reached is not None
+        total = sum(lengths)
+        if count == len(specs) or total <= 0.0:
+            fraction = count / max(len(specs), 1)
+        else:
+            fraction = sum(d if f else min(max(r, 0.0), d)
+                           for d, f, r in zip(lengths, finished, reached, strict=True)) / total
+        ticker(count, len(specs), fraction, jobs, what)
 
     def take(i: int, res: RunResult) -> None:
+        nonlocal count
         results[res.spec.key] = res
+        finished[i] = True
+        count += 1
         if on_result:
             on_result(res)
-        if progress:
-            progress(i + 1, len(specs), res.spec.key)
+        if ticker:
+            redraw(res.spec.key)
+        elif progress:
+            progress(count, len(specs), res.spec.key)
 
     if specs and any(s.engine != "reference" for s in specs):
         # compile (or load from the cache) once here: forked workers inherit it
-        execute(RunSpec(specs[0].preset, specs[0].observer, 0, (("duration", 0.002),)))
+        execute(RunSpec(specs[0].preset, specs[0].observer, 0, (("duration", 0.002),)),
+                (lambda t: redraw("")) if ticker else None)
     if jobs == 1:
         for i, spec in enumerate(specs):
-            take(i, execute(spec))
+            report = None
+            if ticker:
+                def report(t: float, i: int = i, what: str = spec.key) -> None:
+                    reached[i] = t
+                    redraw(what)
+            take(i, execute(spec, report))
         return {k: results[k] for k in keys}
     pool = None
     try:
         with _signals.blocked():
-            pool = multiprocessing.get_context("fork").Pool(
-                jobs, initializer=_signals.worker_defaults)
-        for i, res in enumerate(pool.imap_unordered(execute, specs)):
+            pool = context.Pool(jobs, initializer=_start_worker, initargs=(reached,))
+        running = pool.imap_unordered(_execute_at, list(enumerate(specs)))
+        last = ""
+        for _ in specs:
+            if not ticker:
+                i, res = running.next()
+            else:
+                while True:
+                    try:
+                        i, res = running.next(timeout=tick)
+                        break
+                    except multiprocessing.TimeoutError:
+                        redraw(last)
+                last = res.spec.key
             take(i, res)
     finally:
         if pool is not None:
@@ -130,7 +221,10 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
 
 
 class ProgressBar:
-    """A one-line progress bar on a terminal; silent when stderr is not one."""
+    """A one-line progress bar on a terminal; silent when stderr is not one.
+
+    ``bar(done, total, what)`` fills the bar by the count; `run_all` ticks it instead
+    (`tick`), with the share of the simulated time done and the worker count."""
 
     def __init__(self, label: str, stream: Any = None):
         self.stream = stream or sys.stderr
@@ -138,19 +232,72 @@ class ProgressBar:
         self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.start = time.perf_counter()
 
-    def __call__(self, done: int, total: int, what: str) -> None:
-        """Redraw after ``done`` of ``total``."""
+    def __call__(self, done: int, total: int, what: str, fraction: float | None = None,
+                 workers: int | None = None) -> None:
+        """Redraw after ``done`` of ``total``, filled to ``fraction`` (of the work, 0 to 1)
+        when given, else to ``done / total``."""
         if not self.enabled:
             return
         width = 30
-        fill = int(width * done / total)
+        share = done / total if fraction is None else min(max(fraction, 0.0), 1.0)
+        fill = int(width * share)
         elapsed = time.perf_counter() - self.start
-        line = (f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} "
-                f"{elapsed:5.0f} s  {what[:40]:<40}")
-        self.stream.write(line)
+        line = f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} "
+        if fraction is not None:
+            line += f"{100 * share:3.0f}% simulated "
+        line += f"{elapsed:5.0f} s  "
+        if workers is not None:
+            line += f"{workers} worker{'' if workers == 1 else 's'}  "
+        self.stream.write(f"{line}{what[:40]:<40}")
         if done == total:
             self.stream.write("\n")
         self.stream.flush()
 
+    def tick(self, done: int, total: int, fraction: float, workers: int, what: str = "") -> None:
+        """Redraw with ``fraction`` of the simulated time done by ``workers`` processes
+        (`run_all`), ``done`` of ``total`` runs finished."""
+        self(done, total, what, fraction, workers)
 
-__all__ = ["ProgressBar", "RunResult", "RunSpec", "available_cores", "execute", "run_all"]
+
+#: seconds a ``teleobs run`` takes before its progress line shows (a short run shows none)
+RUN_LINE_AFTER = 2.0
+
+
+class RunProgress:
+    """The line of ``teleobs run`` on a terminal: the simulated time reached of the run's,
+    and the time elapsed; shown only once the run has taken ``after`` s (default
+    `RUN_LINE_AFTER`), and silent when the stream is not a terminal. Call it with the
+    simulated time (`simulate`'s ``progress``); `finish` clears the line."""
+
+    def __init__(self, duration: float, stream: Any = None, after: float | None = None):
+        self.stream = stream or sys.stderr
+        self.duration = duration
+        self.after = RUN_LINE_AFTER if after is None else after
+        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.start = time.perf_counter()
+        self.shown = 0  # characters of the line on the terminal
+
+    def __call__(self, t: float) -> None:
+        """Redraw at simulated time ``t`` (s)."""
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        if elapsed < self.after:
+            return
+        share = min(max(t / self.duration, 0.0), 1.0) if self.duration > 0 else 1.0
+        line = (f"teleobs: simulated {t:.2f} of {self.duration:g} s ({100 * share:.0f}%), "
+                f"{elapsed:.0f} s elapsed")
+        self.stream.write("\r" + line.ljust(self.shown))
+        self.stream.flush()
+        self.shown = max(self.shown, len(line))
+
+    def finish(self) -> None:
+        """Clear the line (if one was drawn)."""
+        if self.shown:
+            self.stream.write("\r" + " " * self.shown + "\r")
+            self.stream.flush()
+            self.shown = 0
+
+
+__all__ = ["ProgressBar", "RunProgress", "RunResult", "RunSpec", "available_cores", "durations",
+           "execute", "run_all"]

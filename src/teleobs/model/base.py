@@ -49,7 +49,13 @@ class ForceDynamicsDerivatives:
 
 @runtime_checkable
 class ManipulatorModel(Protocol):
-    """Rigid-body model of one serial arm: ``M(q,θ) a + C(q,v,θ) v + g(q,θ) = τ``."""
+    """Rigid-body model of one serial arm: ``M(q,θ) a + C(q,v,θ) v + g(q,θ) = τ``.
+
+    Optional, for drawing only (`report.animate`; not a member of this protocol, so that a
+    model without it still is one): ``skeleton(q) -> (k, 3)``, the world positions (m) of the
+    chain from the base through the joint origins to the end effector, whose last point on the
+    task axes is `forward_kinematics` (`Planar2R.skeleton`, `PinocchioArm.skeleton`).
+    """
 
     @property
     def params(self) -> Any:

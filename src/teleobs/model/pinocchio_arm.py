@@ -143,6 +143,17 @@ class PinocchioArm:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.fid].translation[list(self.axes)].copy()
 
+    def skeleton(self, q: Vector) -> Matrix:
+        """The arm as a chain of points for drawing, (n + 1, 3), m, world axes: the origin
+        of every joint (``oMi``, base to tip), then the tool frame's (``oMf``), by
+        ``forwardKinematics`` and ``updateFramePlacements`` on this arm's own data; the last
+        point's ``axes`` are `forward_kinematics`. Two joints whose origins coincide (the
+        Panda's first two) give the same point twice."""
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        pin.updateFramePlacements(self.model, self.data)
+        joints = [self.data.oMi[j].translation for j in range(1, self.model.njoints)]
+        return np.array([*joints, self.data.oMf[self.fid].translation], dtype=float)
+
     def _frame_jacobian(self, q: Vector) -> Matrix:
         # (6, n): linear rows 0-2, angular rows 3-5, world-aligned at the tool-frame origin;
         # kept for the last q (the EAOB asks for J and ∂(Jᵀf)/∂q at the same q)

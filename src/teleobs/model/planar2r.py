@@ -87,6 +87,16 @@ class Planar2R:
         k.fk(self.params, q, out)
         return out
 
+    def skeleton(self, q: Vector) -> Matrix:
+        """The arm as a chain of points for drawing, (3, 3), m: the base (the origin), the
+        elbow and the end effector (16), in the x–y plane (``z = 0``); the last point's x, y
+        are `forward_kinematics`."""
+        l1, l2 = self.link_lengths
+        q1, q12 = float(q[0]), float(q[0]) + float(q[1])
+        elbow = (l1 * np.cos(q1), l1 * np.sin(q1))
+        tip = (elbow[0] + l2 * np.cos(q12), elbow[1] + l2 * np.sin(q12))
+        return np.array([[0.0, 0.0, 0.0], [*elbow, 0.0], [*tip, 0.0]])
+
     def jacobian(self, q: Vector) -> Matrix:
         """``J = ∂Z/∂q`` of (16); ``det J = l1 l2 sin q2``."""
         out = np.empty((2, 2))

@@ -6,12 +6,14 @@ imported lazily, with the non-interactive Agg backend.
 
 from __future__ import annotations
 
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from ..simulation import Trajectory
+from . import style
+from .rundir import scenario_of
 
 PRESETS = ["paper/nominal", "paper/params", "paper/noise", "paper/both"]
 CONDITION = {
@@ -37,103 +39,155 @@ def caption(preset: str, observer: str, side: str) -> str:
     return f"Fig. {n}. The {side} side performance of {APPROACH[observer]} {CONDITION[preset]}."
 
 
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+_plt = style.plt
+def _t_div(traj: Trajectory) -> float | None:
+    return traj.t_diverged if traj.status == "diverged" else None
 
 
-def _calm_limits(ax: Any, traj: Trajectory, y: np.ndarray) -> None:
-    """For a diverged run, scale the axis to the samples before the final blow-up (the first
-    90% of the time to divergence), so the explosion leaves the axis instead of flattening it."""
-    if traj.status != "diverged" or traj.t_diverged is None or y.size < 2:
-        return
-    calm = y[traj.t <= 0.9 * traj.t_diverged]
-    if calm.size == 0:
-        return
-    lo, hi = float(calm.min()), float(calm.max())
-    pad = max(0.1 * (hi - lo), 0.05 * max(abs(lo), abs(hi)), 1e-3)
-    ax.set_ylim(lo - pad, hi + pad)
+def _end(traj: Trajectory) -> float:
+    """Where a run's data end: its duration, or (diverged) its last sample or divergence."""
+    t_div = _t_div(traj)
+    if t_div is None:
+        return traj.duration
+    last = float(traj.t[-1]) if traj.t.size else 0.0
+    return max(last, t_div, traj.dt)
 
 
-def _mark_divergence(ax: Any, traj: Trajectory) -> None:
-    ax.set_xlim(0.0, traj.duration)
-    if traj.status == "diverged" and traj.t_diverged is not None:
-        ax.axvline(traj.t_diverged, color="crimson", ls="--", lw=1.0)
-        ax.text(0.98, 0.95, f"diverged at {traj.t_diverged:.3g} s", color="crimson",
-                transform=ax.transAxes, ha="right", va="top", fontsize=8)
+def _draw(ax: Any, runs: list[Trajectory], get: Callable[[Trajectory], np.ndarray],
+          colour: str, label: str) -> list[np.ndarray]:
+    """Seed 0 (``runs[0]``) as a line and, for several seeds, the mean and 95% band of those
+    that did not diverge; returns the curves that may set the y-limits (none when seed 0
+    diverged: its calm part only)."""
+    first = runs[0]
+    t_div = _t_div(first)
+    y0 = get(first)
+    status = "" if first.status == "ok" else f" ({first.status})"
+    ax.plot(first.t, y0, lw=0.8, color=colour, label=f"{label}, seed {first.seed}{status}")
+    calm = [style.calm(first.t, y0, t_div)]
+    whole = [r for r in runs if r.status != "diverged" and r.n_steps == first.n_steps]
+    if len(runs) > 1 and len(whole) > 1:
+        mean, lo, hi = style.band([get(r) for r in whole])
+        gone = len(runs) - len(whole)
+        note = f", {gone} diverged left out" if gone else ""
+        ax.fill_between(whole[0].t, lo, hi, color=colour, alpha=0.22, lw=0,
+                        label=f"{label}, 95% of {len(whole)} seeds{note}")
+        ax.plot(whole[0].t, mean, lw=0.8, ls="--", color=colour, label=f"{label}, mean")
+        calm += [lo, hi]
+    style.mark_divergence(ax, t_div, colour if colour != style.TRUE else style.DIVERGED)
+    return calm
 
 
-def _panel(ax: Any, traj: Trajectory, y: np.ndarray, label: str, ylabel: str,
-           true: float | None = None, **style: Any) -> None:
-    ax.plot(traj.t, y, lw=0.8, **style)
-    _calm_limits(ax, traj, y)
+def _inset(ax: Any, traj: Trajectory, y: np.ndarray, colour: str) -> None:
+    """A diverged run's short life at its own scale, in an inset of ``ax``."""
+    inset = ax.inset_axes((0.62, 0.58, 0.35, 0.36))
+    inset.plot(traj.t, y, lw=0.7, color=colour)
+    inset.set_xlim(0.0, _end(traj))
+    inset.tick_params(labelsize=6)
+    inset.set_title(f"{style.name(traj.observer)}, to its divergence", fontsize=6,
+                    color=colour)
+
+
+def _panel(ax: Any, runs: list[Trajectory], get: Callable[[Trajectory], np.ndarray],
+           title: str, ylabel: str, true: float | None = None) -> None:
+    """One panel of a paper figure: one observer, seed 0 and the spread over seeds."""
+    first = runs[0]
+    curves = _draw(ax, runs, get, style.colour(first.observer), style.name(first.observer))
     if true is not None:
-        ax.axhline(true, color="0.4", ls=":", lw=1.0, label=f"true {true:g}")
-        ax.legend(loc="lower right", fontsize=7, frameon=False)
-    ax.set_title(label, fontsize=9, loc="left")
-    ax.set_ylabel(ylabel, fontsize=8)
-    ax.set_xlabel("t (s)", fontsize=8)
-    ax.tick_params(labelsize=7)
-    ax.grid(alpha=0.3)
-    _mark_divergence(ax, traj)
+        ax.axhline(true, color=style.TRUE, ls=":", lw=1.0, label=f"true {true:g}")
+        curves.append(np.array([true]))
+    ax.set_xlim(0.0, _end(first))
+    style.fit_ylim(ax, curves)
+    t_div = _t_div(first)
+    if t_div is not None:
+        ax.text(0.98, 0.95, f"diverged at {t_div:.3g} s", color=style.DIVERGED,
+                transform=ax.transAxes, ha="right", va="top", fontsize=8)
+    style.finish(ax, title, ylabel)
 
 
-def paper_figure(traj: Trajectory, preset: str, observer: str, side: str) -> Any:
-    """One of Figs 2-17: panels a/b, c/d, e/f as Section 4.3.2 describes them."""
+def _rows(side: str) -> list[tuple[str, Callable[[Trajectory], np.ndarray], str, bool]]:
+    """(label, signal, unit, is θ) of a paper figure's three rows (Section 4.3.2)."""
+    if side == "master":
+        return [(r"$f_h - \hat{f}_e$", lambda t: t.f_h - t.f_e_hat, "N", False),
+                (r"$f_h - \hat{f}_h$", lambda t: t.f_h - t.f_h_hat, "N", False),
+                (r"$\hat{\theta}_m$", lambda t: t.theta_m_hat, "kg·m²", True)]
+    return [(r"$Z_m - Z_s$", lambda t: (t.z_m - t.z_s) * 1e3, "mm", False),
+            (r"$f_e - \hat{f}_e$", lambda t: t.f_e - t.f_e_hat, "N", False),
+            (r"$\hat{\theta}_s$", lambda t: t.theta_s_hat, "kg·m²", True)]
+
+
+def _column(get: Callable[[Trajectory], np.ndarray], c: int) -> Callable[[Trajectory],
+                                                                         np.ndarray]:
+    return lambda t: get(t)[:, c]
+
+
+def paper_figure(runs: list[Trajectory], preset: str, observer: str, side: str) -> Any:
+    """One of Figs 2-17: panels a/b, c/d, e/f as Section 4.3.2 describes them, for seed 0
+    (``runs[0]``) and, with several seeds, their mean and 95% band.
+
+    An observer that does not estimate θ (Nicosia) gets its fixed nominal θ drawn in e/f,
+    labelled so."""
     plt = _plt()
     fig, axes = plt.subplots(3, 2, figsize=(9.0, 8.0), constrained_layout=True)
-    if side == "master":
-        rows = [("f_h − f̂_e", traj.f_h - traj.f_e_hat, "N", None),
-                ("f_h − f̂_h", traj.f_h - traj.f_h_hat, "N", None),
-                ("θ̂", traj.theta_m_hat, "kg·m²", TRUE_THETA)]
-        axis = "Z_m"
-    else:
-        rows = [("Z_m − Z_s", (traj.z_m - traj.z_s) * 1e3, "mm", None),
-                ("f_e − f̂_e", traj.f_e - traj.f_e_hat, "N", None),
-                ("θ̂", traj.theta_s_hat, "kg·m²", TRUE_THETA)]
-        axis = "Z_s"
     letters = iter("abcdef")
-    for r, (name, y, unit, truth) in enumerate(rows):
+    axis_names = style.axis_names(runs[0].scenario_toml)
+    estimates = _estimates_theta(observer)
+    for r, (label, get, unit, is_theta) in enumerate(_rows(side)):
         for c in range(2):
-            what = (f"{name}{c + 1}" if truth else f"{name} in {axis}{c + 1}")
-            _panel(axes[r, c], traj, y[:, c], f"{next(letters)}) {what}", f"{name} ({unit})",
-                   truth[c] if truth else None)
+            if is_theta:
+                title = f"{next(letters)}) $\\hat{{\\theta}}_{{{side[0]},{c + 1}}}$"
+                if not estimates:
+                    title += " (not estimated: the fixed nominal θ)"
+            else:
+                title = f"{next(letters)}) {label} along {axis_names[c]}"
+            _panel(axes[r, c], runs, _column(get, c), title, unit,
+                   TRUE_THETA[c] if is_theta else None)
     fig.suptitle(caption(preset, observer, side), fontsize=10, wrap=True)
     return fig
 
 
-def comparison_figure(eaob: Trajectory, nicosia: Trajectory, preset: str) -> Any:
-    """EAOB and Nicosia in one case, overlaid."""
+def _estimates_theta(observer: str) -> bool:
+    from ..observers import OBSERVERS
+
+    return bool(getattr(OBSERVERS.get(observer), "estimates_theta", False))
+
+
+def comparison_figure(eaob: list[Trajectory], nicosia: list[Trajectory], preset: str) -> Any:
+    """EAOB and Nicosia in one case, overlaid: seed 0 and the spread over seeds of each.
+
+    The y-limits are set by the observers whose seed 0 did not diverge (`_draw`); a diverged
+    run is drawn clipped, its divergence marked, and its short life shown in an inset."""
     plt = _plt()
     fig, axes = plt.subplots(4, 2, figsize=(9.0, 10.0), constrained_layout=True)
-    rows = [("f_h − f̂_e", lambda t: t.f_h - t.f_e_hat, "N"),
-            ("f_e − f̂_e", lambda t: t.f_e - t.f_e_hat, "N"),
-            ("Z_m − Z_s", lambda t: (t.z_m - t.z_s) * 1e3, "mm"),
-            ("slave θ̂", lambda t: t.theta_s_hat, "kg·m²")]
-    for r, (name, get, unit) in enumerate(rows):
+    names = style.axis_names(eaob[0].scenario_toml)
+    rows = [(r"$f_h - \hat{f}_e$", lambda t: t.f_h - t.f_e_hat, "N"),
+            (r"$f_e - \hat{f}_e$", lambda t: t.f_e - t.f_e_hat, "N"),
+            (r"$Z_m - Z_s$", lambda t: (t.z_m - t.z_s) * 1e3, "mm"),
+            (r"$\hat{\theta}_s$", lambda t: t.theta_s_hat, "kg·m²")]
+    for r, (label, get, unit) in enumerate(rows):
         for c in range(2):
             ax = axes[r, c]
+            calm_only: list[np.ndarray] = []
+            fit: list[np.ndarray] = []
             # Nicosia behind (it is often the noisier), the EAOB on top
-            for traj, colour, label, alpha in ((nicosia, "tab:orange", "Nicosia", 0.7),
-                                               (eaob, "tab:blue", "EAOB", 1.0)):
-                status = "" if traj.status == "ok" else f" ({traj.status})"
-                ax.plot(traj.t, get(traj)[:, c], lw=0.8, color=colour, alpha=alpha,
-                        label=label + status)
-                if traj.status == "diverged" and traj.t_diverged is not None:
-                    ax.axvline(traj.t_diverged, color=colour, ls="--", lw=1.0)
-            if name == "slave θ̂":
-                ax.axhline(TRUE_THETA[c], color="0.4", ls=":", lw=1.0)
-            ax.set_title(f"{name}, axis {c + 1}", fontsize=9, loc="left")
-            ax.set_ylabel(f"{name} ({unit})", fontsize=8)
-            ax.set_xlabel("t (s)", fontsize=8)
-            ax.set_xlim(0.0, eaob.duration)
-            ax.tick_params(labelsize=7)
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=7, frameon=False)
+            for runs in (nicosia, eaob):
+                curves = _draw(ax, runs, _column(get, c), style.colour(runs[0].observer),
+                               style.name(runs[0].observer))
+                (calm_only if _t_div(runs[0]) is not None else fit).extend(curves)
+            if r == 3:
+                ax.axhline(TRUE_THETA[c], color=style.TRUE, ls=":", lw=1.0,
+                           label=f"true {TRUE_THETA[c]:g}")
+                fit.append(np.array([TRUE_THETA[c]]))
+                title = f"$\\hat{{\\theta}}_{{s,{c + 1}}}$ (Nicosia: its fixed nominal θ)"
+            else:
+                title = f"{label} along {names[c]}"
+            style.fit_ylim(ax, fit or calm_only)
+            ax.set_xlim(0.0, eaob[0].duration)
+            for runs in (nicosia, eaob):
+                if fit and _t_div(runs[0]) is not None:
+                    _inset(ax, runs[0], _column(get, c)(runs[0]),
+                           style.colour(runs[0].observer))
+            style.finish(ax, title, unit)
+            ax.legend(fontsize=6, frameon=False, loc="lower left")
     fig.suptitle(f"{preset}: EAOB and Nicosia, {CONDITION[preset]}", fontsize=10, wrap=True)
     return fig
 
@@ -143,55 +197,44 @@ ROBOTS = {"panda/payload": "two Pandas, unknown 1.5 kg payload, wall along x",
 
 
 def robot_figure(eaob: Trajectory, nicosia: Trajectory, preset: str, mass: float) -> Any:
-    """A URDF-robot case (not a figure of the paper): per task axis the true and estimated
-    contact force with both observers, the slave's end-effector position, and the payload
-    mass the EAOB estimates."""
+    """A URDF-robot case (not a figure of the paper): per task axis the true contact force of
+    each observer's run and its estimate, the slave's end-effector position with the wall, and
+    the payload mass the EAOB estimates (Nicosia does not estimate it)."""
     plt = _plt()
     m = eaob.f_e.shape[1]
+    names = style.axis_names(eaob.scenario_toml)
+    env = scenario_of(eaob).environment
     fig, axes = plt.subplots(3, m, figsize=(4.5 * m, 9.0), constrained_layout=True,
                              squeeze=False)
-    # (row, signal, title, unit, label suffix) of the two rows that compare the observers
-    rows = ((0, "f_e_hat", "contact force", "N", " f̂_e"),
-            (1, "z_s", "slave end effector Z_s", "m", ""))
     for c in range(m):
-        axes[0, c].plot(eaob.t, eaob.f_e[:, c], color="0.2", lw=1.4, label="true f_e (EAOB run)")
-        for row, signal, title, unit, suffix in rows:
-            ax = axes[row, c]
-            for traj, colour, name in ((nicosia, "tab:orange", "Nicosia"),
-                                       (eaob, "tab:blue", "EAOB")):
-                ax.plot(traj.t, getattr(traj, signal)[:, c], color=colour, lw=0.8,
-                        label=name + suffix)
-            ax.set_title(f"{title}, axis {c + 1}", fontsize=9, loc="left")
-            ax.set_ylabel(unit, fontsize=8)
+        for traj in (nicosia, eaob):
+            colour, who = style.colour(traj.observer), style.name(traj.observer)
+            axes[0, c].plot(traj.t, traj.f_e[:, c], color=colour, lw=1.6, alpha=0.4,
+                            label=f"$f_{{e,{names[c]}}}$ ({who} run)")
+            axes[0, c].plot(traj.t, traj.f_e_hat[:, c], color=colour, lw=0.8,
+                            label=f"$\\hat{{f}}_{{e,{names[c]}}}$ ({who})")
+            axes[1, c].plot(traj.t, traj.z_s[:, c], color=colour, lw=0.8,
+                            label=f"$Z_{{s,{names[c]}}}$ ({who} run)")
+        style.finish(axes[0, c], f"contact force along {names[c]}", "N")
+        if env.kind == "wall" and env.normal[c] != 0.0:
+            axes[1, c].axhline(env.rest[c], color="0.35", lw=2.0, alpha=0.6,
+                               label=f"wall at {names[c]} = {env.rest[c]:g} m")
+        style.finish(axes[1, c], f"slave end effector along {names[c]}", "m")
+    master_mass = float(scenario_of(eaob).robot.theta[0])
+    for c, (side, sig, true) in enumerate((("slave", "theta_s_hat", mass),
+                                           ("master", "theta_m_hat", master_mass))[:m]):
         ax = axes[2, c]
-        if c == 0:
-            ax.plot(eaob.t, eaob.theta_s_hat[:, 0], color="tab:blue", lw=0.8,
-                    label="EAOB slave payload")
-            ax.plot(eaob.t, eaob.theta_m_hat[:, 0], color="tab:green", lw=0.8,
-                    label="EAOB master payload")
-            ax.axhline(mass, color="0.4", ls=":", lw=1.0, label=f"true {mass:g} kg")
-            ax.set_title("estimated payload mass", fontsize=9, loc="left")
-            ax.set_ylabel("kg", fontsize=8)
-        else:
-            ax.axis("off")
+        ax.plot(eaob.t, getattr(eaob, sig)[:, 0], color=style.colour("eaob"), lw=0.8,
+                label=f"EAOB {side} payload")
+        ax.axhline(true, color=style.TRUE, ls=":", lw=1.0, label=f"true {true:g} kg")
+        style.finish(ax, f"estimated {side} payload mass (Nicosia: –, not estimated)", "kg")
     for ax in axes.flat:
-        if ax.axison:
-            ax.set_xlabel("t (s)", fontsize=8)
-            ax.set_xlim(0.0, eaob.duration)
-            ax.tick_params(labelsize=7)
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=7, frameon=False)
+        ax.set_xlim(0.0, eaob.duration)
     fig.suptitle(f"{preset}: {ROBOTS[preset]} (seed 0)", fontsize=10)
     return fig
 
 
-def save(fig: Any, stem: Path) -> list[Path]:
-    """Write ``stem.png`` and ``stem.pdf``; close the figure."""
-    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-    fig.savefig(paths[0], dpi=110)
-    fig.savefig(paths[1])
-    _plt().close(fig)
-    return paths
+save = style.save
 
 
 __all__ = ["PRESETS", "ROBOTS", "caption", "comparison_figure", "figure_number", "paper_figure",

@@ -14,7 +14,9 @@ Runs (each a `RunSpec`, re-runnable alone with ``teleobs run``):
 
 from __future__ import annotations
 
+import base64
 import dataclasses
+import html
 import json
 import time
 from collections.abc import Callable
@@ -29,9 +31,10 @@ from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
 from ..scenarios import load_scenario
 from ..simulation.engines import choose
-from . import figures
+from . import figures, runplot
+from .animate import animate
 from .claims import claims_markdown, evaluate
-from .html import markdown_table, page
+from .html import Section, figure, markdown_table, page
 from .tables import metrics_markdown, metrics_rows, robots_markdown, study_markdown
 
 OBSERVERS = ("eaob", "nicosia")
@@ -60,7 +63,8 @@ def _plan(seeds: int, duration: float) -> list[RunSpec]:
     for pid in figures.PRESETS:
         n = seeds if pid in NOISY else 1
         for obs in OBSERVERS:
-            specs += [RunSpec(pid, obs, s, base, keep_trajectory=(s == 0)) for s in range(n)]
+            # every seed's trajectory: the figures draw the spread over seeds
+            specs += [RunSpec(pid, obs, s, base, keep_trajectory=True) for s in range(n)]
     specs.append(RunSpec("paper/params", "eaob", 0, (("duration", 2 * duration),)))
     for pid in figures.PRESETS:
         default = load_scenario(pid).eaob.discretisation
@@ -94,13 +98,54 @@ def reproduce(out: str | Path, seeds: int = 10, jobs: int | None = None,
     return claims
 
 
+def _case_sections(d: Path, seeds: int) -> list[Section]:
+    """A subsection per case, in the paper's order, then the URDF robots: its figures."""
+    out = []
+    for pid in (*figures.PRESETS, *figures.ROBOTS):
+        if pid in figures.PRESETS:
+            title = f"{pid}: {figures.CONDITION[pid]}"
+            pngs = [d / f"fig{figures.figure_number(pid, obs, side):02d}.png"
+                    for obs in OBSERVERS for side in ("master", "slave")]
+            pngs.append(d / f"compare_{pid.split('/')[1]}.png")
+        else:
+            title = f"{pid}: {figures.ROBOTS[pid]}"
+            pngs = [d / f"robot_{_slug(pid)}.png"]
+        content = "".join(figure(png, d, png.stem) for png in pngs)
+        runs = "".join(figure(d / "plots" / _slug(pid) / f"{which}.png", d, which)
+                       for which in runplot.FIGURES)
+        content += (f"<details><summary>{html.escape(pid)}, EAOB, seed 0: the figures of "
+                    f"<code>teleobs plot</code></summary>{runs}</details>")
+        if pid == "paper/nominal":
+            content += _animation(d)
+        out.append(Section(_slug(pid).replace("_", "-"), title, content))
+    return out
+
+
+def _animation(d: Path) -> str:
+    """The animated GIF of `teleobs animate`, embedded, and a link to its player page."""
+    gif = d / "animation" / "animation.gif"
+    data = base64.b64encode(gif.read_bytes()).decode("ascii")
+    return ('<figure id="animation"><img alt="paper/nominal animated: the master and the slave '
+            f'arm with the true and estimated forces" src="data:image/gif;base64,{data}">'
+            '<figcaption>paper/nominal, EAOB, seed 0, in real time (<code>teleobs animate'
+            '</code>); <a href="animation/animation.html">animation/animation.html</a> plays it '
+            "with a scrub control.</figcaption></figure>")
+
+
+def _slug(preset: str) -> str:
+    return preset.replace("/", "_")
+
+
 def _render(task: tuple[Path, str, tuple]) -> str:
     """Draw and save one figure (runs in a worker process); returns its name."""
     stem, _, args = task
     kind, args = args[0], args[1:]
+    if kind == "animate":
+        animate(args[0], stem.parent, ("gif", "html"))
+        return stem.parent.name
     draw: dict[str, Callable[..., Any]] = {
         "paper": figures.paper_figure, "compare": figures.comparison_figure,
-        "robot": figures.robot_figure}
+        "robot": figures.robot_figure, "run": runplot.run_figure}
     fig = draw[kind](*args)
     figures.save(fig, stem)
     return stem.name
@@ -148,14 +193,15 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
 
     tasks: list[tuple[Path, str, tuple[Any, ...]]] = []
     for pid in figures.PRESETS:
-        trajs = {obs: main_runs(pid, obs)[0].trajectory for obs in OBSERVERS}
+        trajs = {obs: [r.trajectory for r in main_runs(pid, obs)] for obs in OBSERVERS}
         for obs in OBSERVERS:
             for side in ("master", "slave"):
                 n = figures.figure_number(pid, obs, side)
                 tasks.append((d / f"fig{n:02d}", figures.caption(pid, obs, side),
                               ("paper", trajs[obs], pid, obs, side)))
         tasks.append((d / f"compare_{pid.split('/')[1]}",
-                      f"{pid}: EAOB and Nicosia overlaid (seed 0).",
+                      f"{pid}: EAOB and Nicosia overlaid (seed 0, and the spread over seeds "
+                      f"where there are several).",
                       ("compare", trajs["eaob"], trajs["nicosia"], pid)))
     robot_rows = []
     for pid in figures.ROBOTS:
@@ -166,6 +212,17 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
                       f"{pid}: {figures.ROBOTS[pid]}; EAOB and Nicosia (seed 0).",
                       ("robot", runs["eaob"].trajectory, runs["nicosia"].trajectory, pid,
                        mass)))
+    for pid in (*figures.PRESETS, *figures.ROBOTS):
+        # the figures of `teleobs plot` for one representative run per case: EAOB, seed 0
+        traj = main_runs(pid, "eaob")[0].trajectory
+        (d / "plots" / _slug(pid)).mkdir(parents=True, exist_ok=True)
+        for which in runplot.FIGURES:
+            tasks.append((d / "plots" / _slug(pid) / which,
+                          f"{pid}, EAOB, seed 0: {runplot.FIGURES[which]}.",
+                          ("run", traj, which)))
+    # the arms of paper/nominal moving, EAOB, seed 0 (first: it is the longest task)
+    tasks.insert(0, (d / "animation" / "animation", "paper/nominal animated",
+                     ("animate", main_runs("paper/nominal", "eaob")[0].trajectory)))
     robots_md = robots_markdown(robot_rows)
     (d / "robots.md").write_text(robots_md)
     bar = None if quiet else ProgressBar("figures  ")
@@ -179,18 +236,15 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
             for i, name in enumerate(pool.map(_render, tasks)):
                 if bar:
                     bar(i + 1, len(tasks), name)
-    figs = sorted(((stem.with_suffix(".png"), cap) for stem, cap, _ in tasks),
-                  key=lambda f: f[0].name)
-
     (d / "runs.json").write_text(json.dumps(finite_or_none(
         [{"key": k, "command": r.spec.command(), "status": r.metrics["status"],
           "seconds": round(r.seconds, 3)} for k, r in results.items()]), indent=2) + "\n")
     passed = sum(c.passed for c in claims)
     intro = (f"<p>teleobs {__version__}: the paper's simulation study re-run — {len(results)} "
              f"runs of {duration:g} s (seed 0 for the noise-free cases, {seeds} seeds for the "
-             f"noisy ones) in {seconds:.0f} s of wall time. <b>{passed} of {len(claims)} claims "
-             f"pass.</b> Every run is listed with the command that repeats it in "
-             f"<code>runs.json</code>.</p>"
+             f"noisy ones); the runs took {seconds:.0f} s of wall time. <b>{passed} of "
+             f"{len(claims)} claims pass.</b> Every run is listed with the command that "
+             f"repeats it in <code>runs.json</code>.</p>"
              "<p>Status: <i>ok</i> — completed and settled (the mean of f_h − f̂_e within "
              "<code>limits.settle_tolerance</code> of max |f_h| over the last "
              "<code>limits.settle_window</code>); <i>unsettled</i> — completed, not settled; "
@@ -200,16 +254,20 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
              "second half of each run against the thresholds shown; where the paper gives no "
              "number the note says how its words were read.</p>")
     sections = [
-        ("Claims", markdown_table(claims_md, "claims")),
-        ("Metrics (second half of each run, mean ± 95% interval over seeds)",
-         markdown_table(metrics_md, "metrics")),
-        ("Discretisation study (seed 0; worse axis)", markdown_table(study_md,
-                                                                    "discretisation")),
-        ("URDF robots (not in the paper; second half of each run)",
-         markdown_table(robots_md, "robots")),
+        Section("claims", "Claims", markdown_table(claims_md, "claims")),
+        Section("metrics", "Metrics (second half of each run, mean ± 95% interval over seeds)",
+                markdown_table(metrics_md, "metrics")),
+        Section("discretisation", "Discretisation study (seed 0; worse axis)",
+                markdown_table(study_md, "discretisation")),
+        Section("robots", "URDF robots (not in the paper; second half of each run)",
+                markdown_table(robots_md, "robots")),
+        Section("cases", "Figures, case by case", "<p>In the paper's order. Seed 0 is drawn as "
+                "a line; for the noisy cases the mean and 95% band over the seeds are drawn "
+                "beside it. Each case ends with the figures of <code>teleobs plot</code> for "
+                "its EAOB run of seed 0.</p>", _case_sections(d, seeds)),
     ]
-    (d / "report.html").write_text(page("teleobs: reproducing the EAOB paper", intro, sections,
-                                        figs), encoding="utf-8")
+    (d / "report.html").write_text(page("teleobs: reproducing the EAOB paper", intro, sections),
+                                   encoding="utf-8")
     return {"claims": [c.to_dict() for c in claims], "passed": passed, "seconds": seconds}
 
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import sys
 import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -39,6 +41,15 @@ from .health import (
     row_health,
 )
 from .system import TeleopSystem, init, step
+
+#: a callback that sees the simulated time a run has reached (seconds), now and then
+Progress = Callable[[float], None]
+
+#: seconds of wall time between two calls of a run's progress callback (about)
+PROGRESS_EVERY = 0.25
+
+#: the reference loop looks at the clock every this many samples (only with a callback)
+CLOCK_EVERY = 32
 
 #: what a loop may raise on a state that has blown up (numba raises ZeroDivisionError for a
 #: float division by zero; math.sin(inf) a ValueError): the run ends as diverged there
@@ -93,8 +104,10 @@ class ReferenceEngine:
         """Never: every registered component has a readable class."""
         return None
 
-    def run(self, sc: Scenario, system: TeleopSystem | None = None) -> Outcome:
-        """Run ``sc`` (on ``system`` when given: components built elsewhere)."""
+    def run(self, sc: Scenario, system: TeleopSystem | None = None,
+            progress: Progress | None = None) -> Outcome:
+        """Run ``sc`` (on ``system`` when given: components built elsewhere); ``progress``
+        sees the time of the sample the loop is at about every `PROGRESS_EVERY` s."""
         system = build(sc) if system is None else system
         layout = system.layout
         off = layout.offsets
@@ -109,8 +122,15 @@ class ReferenceEngine:
         positive_theta = sc.robot.kind == "planar2r"
         from ..observers.ekf_kernels import covariance_ok, track_eigenvalues
 
+        dt = system.dt
+        last = time.perf_counter()
         with np.errstate(all="ignore"):
             for k in range(steps):
+                if progress is not None and k % CLOCK_EVERY == 0:
+                    now = time.perf_counter()
+                    if now - last >= PROGRESS_EVERY:
+                        last = now
+                        progress(k * dt)
                 try:
                     state, row = step(system, state, rng, fault_rng, rec[k])
                 except NUMERICAL_ERRORS as exc:
@@ -242,11 +262,14 @@ class CompiledEngine:
                   else np.zeros((1, 2, n + 1)))
         return pr, Draws(noise, faults), LAYOUT
 
-    def run(self, sc: Scenario, system: TeleopSystem | None = None) -> Outcome:
+    def run(self, sc: Scenario, system: TeleopSystem | None = None,
+            progress: Progress | None = None) -> Outcome:
         """Run ``sc`` in a thread without the GIL, so that this (main) thread stays free to
         handle Ctrl-C and SIGTERM: an interruption asks the loop to stop (it looks every
         `compiled.STOP_EVERY` samples), waits briefly for it and propagates. A numerical error
-        inside the loop ends the run as diverged at that sample; anything else propagates."""
+        inside the loop ends the run as diverged at that sample; anything else propagates.
+        While it waits, this thread hands ``progress`` the time of the sample the loop is at
+        (``ctrl[1]``) every `PROGRESS_EVERY` s."""
         if system is not None:
             raise EngineError("the compiled engine builds its own components (custom "
                               "components run on the reference engine)")
@@ -272,9 +295,12 @@ class CompiledEngine:
 
         worker = threading.Thread(target=target, name="teleobs-fast", daemon=True)
         worker.start()
+        wait = max(min(PROGRESS_EVERY, 0.25), 0.01)
         try:
             while worker.is_alive():
-                worker.join(0.25)
+                worker.join(wait)
+                if progress is not None and worker.is_alive():
+                    progress(int(ctrl[1]) * pr.dt)
         except BaseException:
             ctrl[0] = 1  # the loop returns within STOP_EVERY samples
             worker.join(0.5)  # not longer: a first compile cannot be stopped (a daemon thread)
@@ -305,8 +331,10 @@ class Engine(Protocol):
         """None if the engine runs ``sc``, else the reason it does not."""
         ...
 
-    def run(self, sc: Scenario, system: TeleopSystem | None = None) -> Outcome:
-        """Run ``sc``."""
+    def run(self, sc: Scenario, system: TeleopSystem | None = None,
+            progress: Progress | None = None) -> Outcome:
+        """Run ``sc``, handing ``progress`` (when given) the simulated time reached, in
+        seconds, about every `PROGRESS_EVERY` s of wall time; it never changes the run."""
         ...
 
 
@@ -331,5 +359,6 @@ def choose(sc: Scenario, name: str = "auto", custom: bool = False) -> Engine:
     return engine
 
 
-__all__ = ["CHOICES", "ENGINES", "NUMERICAL_ERRORS", "CompiledEngine",
-           "EngineError", "Outcome", "ReferenceEngine", "choose", "generators", "n_steps"]
+__all__ = ["CHOICES", "ENGINES", "NUMERICAL_ERRORS", "PROGRESS_EVERY", "CompiledEngine",
+           "EngineError", "Outcome", "Progress", "ReferenceEngine", "choose", "generators",
+           "n_steps"]

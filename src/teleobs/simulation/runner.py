@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 
 from ..scenarios import Scenario, dump_scenario
-from .engines import choose
+from .engines import Progress, choose
 from .system import TeleopSystem
 from .trajectory import Trajectory
 
@@ -33,8 +33,21 @@ def check_settled(t: np.ndarray, f_h: np.ndarray, f_e_hat: np.ndarray, window: f
     return None
 
 
+class _Forward:
+    """A progress callback that passes on strictly increasing times only."""
+
+    def __init__(self, progress: Progress):
+        self.progress = progress
+        self.last = -float("inf")
+
+    def __call__(self, t: float) -> None:
+        if t > self.last:
+            self.last = t
+            self.progress(t)
+
+
 def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None = None,
-             engine: str = "auto") -> Trajectory:
+             engine: str = "auto", progress: Progress | None = None) -> Trajectory:
     """Simulate ``sc`` (with ``seed`` replacing ``sc.seed`` if given) on ``engine``
     (`engines.CHOICES`; ``"auto"``: the fastest engine that supports ``sc``; a ``system`` of
     the caller's own components runs on the reference engine). The trajectory's ``engine``
@@ -44,12 +57,19 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
     loop has not brought f̂_e to f_h, `check_settled`) or ``"diverged"``: a run that
     diverges stops at the first unhealthy sample (`health`), and the trajectory then holds
     the samples before it, the time and the reason.
+
+    ``progress``, when given, sees the simulated time reached (seconds, strictly increasing)
+    while the run goes on, about every `engines.PROGRESS_EVERY` s of wall time, and last the
+    time of the run's last sample; it changes nothing of the run.
     """
     if seed is not None:
         sc = dataclasses.replace(sc, seed=seed)
     runner = choose(sc, engine, custom=system is not None)
-    out = runner.run(sc, system)
+    forward = None if progress is None else _Forward(progress)
+    out = runner.run(sc, system, forward)
     signals = out.layout.split(out.rec)
+    if forward is not None and len(signals["t"]):
+        forward(float(signals["t"][-1]))
     status, reason = out.status, out.reason
     if status == "ok":
         why = check_settled(signals["t"], signals["f_h"], signals["f_e_hat"],

@@ -1,0 +1,56 @@
+"""A run directory (written by ``teleobs run``) read back: its trajectory and its scenario, or
+one line saying what is wrong, for `teleobs plot` and `teleobs animate`."""
+
+from __future__ import annotations
+
+import tomllib
+import zipfile
+from pathlib import Path
+
+from ..scenarios import Scenario, ScenarioError
+from ..scenarios.io import scenario_from_dict
+from ..simulation import Trajectory
+
+
+class RunDirError(ValueError):
+    """A run directory that cannot be read; the message is one line naming the path."""
+
+
+def load_run(run_dir: str | Path) -> Trajectory:
+    """The trajectory of a run directory (``RUN_DIR/trajectory.npz``), or `RunDirError`
+    naming the path: a missing directory or file, or one that `Trajectory.load` cannot read."""
+    d = Path(run_dir)
+    if not d.is_dir():
+        what = "is not a directory" if d.exists() else "no such run directory"
+        raise RunDirError(f"{str(d)!r}: {what} (a directory made by `teleobs run --out`)")
+    path = d / "trajectory.npz"
+    if not path.is_file():
+        raise RunDirError(f"{str(path)!r}: "
+                          f"{'is not a regular file' if path.exists() else 'not found'}"
+                          " (a directory made by `teleobs run --out` holds it)")
+    if not zipfile.is_zipfile(path):
+        raise RunDirError(f"{str(path)!r}: not a teleobs trajectory (not an .npz archive)")
+    try:
+        traj = Trajectory.load(path)
+    except Exception as exc:  # a corrupt or foreign archive: any reason, on one line
+        reason = (str(exc).strip("'\"").splitlines() or [type(exc).__name__])[0][:200]
+        raise RunDirError(f"{str(path)!r}: not a teleobs trajectory ({reason})") from None
+    if traj.n_steps == 0:
+        raise RunDirError(f"{str(path)!r}: holds no samples")
+    if not traj.scenario_toml:
+        raise RunDirError(f"{str(path)!r}: records no scenario (made by an older teleobs); "
+                          "run it again")
+    try:
+        scenario_of(traj)
+    except (ScenarioError, tomllib.TOMLDecodeError) as exc:
+        raise RunDirError(f"{str(path)!r}: its scenario cannot be read: "
+                          f"{str(exc).splitlines()[0]}") from None
+    return traj
+
+
+def scenario_of(traj: Trajectory) -> Scenario:
+    """The resolved scenario that produced ``traj`` (its ``scenario_toml``)."""
+    return scenario_from_dict(tomllib.loads(traj.scenario_toml))
+
+
+__all__ = ["RunDirError", "load_run", "scenario_of"]

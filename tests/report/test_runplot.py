@@ -1,0 +1,123 @@
+"""`teleobs plot` (and `teleobs run --plot`): every figure of a run, on every shipped preset with
+both observers, a diverged run drawn to its end, and the command's errors."""
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from teleobs.cli import main
+from teleobs.report import runplot, style
+from teleobs.scenarios import load_scenario, preset_ids
+from teleobs.simulation import Trajectory, simulate
+
+CASES = [(pid, obs) for pid in preset_ids() for obs in ("eaob", "nicosia")]
+
+
+def _check_outputs(out, traj):
+    for which in runplot.FIGURES:
+        png, pdf = out / f"{which}.png", out / f"{which}.pdf"
+        assert pdf.read_bytes()[:5] == b"%PDF-"
+        fig = runplot.run_figure(traj, which)
+        w, h = fig.get_size_inches() * style.DPI
+        runplot._plt().close(fig)
+        with Image.open(png) as image:
+            assert image.format == "PNG"
+            assert image.size == (round(w), round(h))
+            # drawn on: a figure is not a blank canvas
+            grey = np.asarray(image.convert("L"))
+            assert (grey < 128).mean() > 0.005
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("pid", "obs"), CASES)
+def test_every_figure_of_every_preset(tmp_path, pid, obs):
+    traj = simulate(load_scenario(pid, {"observer": obs, "duration": 0.2}))
+    written = runplot.plot_run(traj, tmp_path)
+    assert len(written) == 2 * len(runplot.FIGURES)
+    _check_outputs(tmp_path, traj)
+
+
+def test_run_plot_then_plot_again(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["run", "panda/payload", "--set", "duration=0.1", "--out", str(run),
+                 "--plot"]) == 0
+    assert "plots/" in capsys.readouterr().out
+    traj = Trajectory.load(run / "trajectory.npz")
+    _check_outputs(run / "plots", traj)
+    # a URDF robot's task axes by their names; Nicosia has no θ to draw
+    fig = runplot.run_figure(traj, "forces")
+    assert [ax.get_title(loc="left") for ax in fig.axes] == ["forces along x", "forces along y"]
+    runplot._plt().close(fig)
+    # teleobs plot: RUN_DIR/plots exists already, so it is refused, then --out elsewhere
+    before = (run / "plots" / "forces.png").read_bytes()
+    assert main(["plot", str(run)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert (run / "plots" / "forces.png").read_bytes() == before
+    assert main(["plot", str(run), "--force"]) == 0  # run --plot marked them as teleobs's
+    _check_outputs(run / "plots", traj)
+    assert main(["plot", str(run), "--out", str(tmp_path / "again")]) == 0
+    assert sorted(p.name for p in (tmp_path / "again").iterdir() if p.suffix == ".png") == \
+        sorted(f"{w}.png" for w in runplot.FIGURES)
+
+
+def test_nicosia_theta_is_not_drawn_as_an_estimate(tmp_path):
+    traj = simulate(load_scenario("paper/nominal", {"observer": "nicosia", "duration": 0.05}))
+    fig = runplot.run_figure(traj, "theta")
+    words = " ".join(t.get_text() for ax in fig.axes for t in ax.texts)
+    assert "Nicosia does not estimate θ" in words
+    assert not any(ax.lines for ax in fig.axes)
+    runplot._plt().close(fig)
+
+
+def test_a_diverged_run_is_drawn_to_its_end(tmp_path):
+    traj = simulate(load_scenario("paper/params", {"observer": "nicosia", "duration": 0.3}))
+    assert traj.status == "diverged"
+    end = max(traj.t[-1], traj.t_diverged)
+    for which in ("forces", "errors", "positions", "torques"):
+        fig = runplot.run_figure(traj, which)
+        for ax in fig.axes:
+            assert ax.get_xlim() == pytest.approx((0.0, end))
+            assert any(line.get_xdata()[0] == traj.t_diverged and line.get_linestyle() == "--"
+                       for line in ax.lines), "divergence not marked"
+        runplot._plt().close(fig)
+    fig = runplot.run_figure(traj, "forces")
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    calm = [style.calm(traj.t, s[:, 0], traj.t_diverged)
+            for s in (traj.f_h, traj.f_h_hat, traj.f_e, traj.f_e_hat)]
+    low, high = min(c.min() for c in calm), max(c.max() for c in calm)
+    # the calm part, padded by 8% a side, not the blow-up after it
+    assert lo >= low - 0.1 * (high - low) and hi <= high + 0.1 * (high - low)
+    assert "diverged at" in fig._suptitle.get_text()
+    runplot._plt().close(fig)
+    runplot.plot_run(traj, tmp_path)
+    _check_outputs(tmp_path, traj)
+
+
+def test_paths_show_the_environment():
+    spring = simulate(load_scenario("paper/nominal", {"duration": 0.05}))
+    fig = runplot.run_figure(spring, "paths")
+    labels = [line.get_label() for line in fig.axes[0].lines]
+    assert "spring anchor" in labels
+    anchor = next(line for line in fig.axes[0].lines if line.get_label() == "spring anchor")
+    assert list(anchor.get_xydata()[0]) == list(load_scenario("paper/nominal").environment.rest)
+    runplot._plt().close(fig)
+    wall = simulate(load_scenario("panda/payload", {"duration": 0.02}))
+    fig = runplot.run_figure(wall, "paths")
+    line = next(line for line in fig.axes[0].lines if line.get_label() == "wall")
+    # the wall x = 0.337 m (normal along x) is a vertical line in the x–y plane
+    assert np.allclose(line.get_xdata(), 0.337)
+    runplot._plt().close(fig)
+
+
+@pytest.mark.parametrize("make", ["missing", "no-trajectory", "garbage"])
+def test_plot_errors_are_one_line(tmp_path, capsys, make):
+    d = tmp_path / "run"
+    if make != "missing":
+        d.mkdir()
+    if make == "garbage":
+        (d / "trajectory.npz").write_text("not an npz")
+    assert main(["plot", str(d)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(d) in err
+    assert not (d / "plots").exists()
