@@ -6,6 +6,7 @@ import pytest
 
 from teleobs import conformance
 from teleobs.channel import CHANNELS, MasterToSlave, SlaveToMaster
+from teleobs.channel.network import Link
 from teleobs.controllers import CONTROLLERS, MasterGains, SlaveGains
 from teleobs.interaction import ENVIRONMENTS, OPERATORS
 from teleobs.model.registry import BACKENDS, ROBOTS
@@ -65,7 +66,9 @@ def test_every_controller_conforms(name, case, rng):
 @pytest.mark.parametrize("name", sorted(CHANNELS))
 def test_every_channel_conforms(name, rng):
     packets = [SlaveToMaster(rng.normal(0, 1, 2)) for _ in range(30)]
-    conformance.check_channel(CHANNELS[name](), packets, 1e-3)
+    # a network that delays, reorders and drops (a channel is built from its settings)
+    settings = {"network": (Link(delay=0.004, jitter=0.003, loss=0.2, order="allow"), 1e-3, 7)}
+    conformance.check_channel(CHANNELS[name](*settings.get(name, ())), packets, 1e-3)
 
 
 AGENTS = {"filtered-step": lambda m: OPERATORS["filtered-step"](np.linspace(1.0, 2.0, m), 2.0),

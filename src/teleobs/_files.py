@@ -38,6 +38,8 @@ from typing import Any
 MARKER = ".teleobs-run"
 #: what --force may replace (an interrupted sweep's DIR.partial is "sweep-partial")
 OUTPUT_KINDS = ("run", "sweep", "reproduce", "plot", "animation")
+#: outputs drawn from a run: their --force replaces only an output of the same kind
+DRAWN_KINDS = ("plot", "animation")
 KINDS = (*OUTPUT_KINDS, "sweep-partial")
 #: places no output goes, whatever --force says (checked on the resolved path)
 SYSTEM_DIRS = ("/bin", "/boot", "/dev", "/etc", "/lib", "/lib32", "/lib64", "/libx32", "/proc",
@@ -365,6 +367,9 @@ class Output:
         if marker["kind"] not in OUTPUT_KINDS:
             raise OutputError(f"{self.where}: holds an interrupted sweep's runs, not an "
                               "output; --force does not replace it")
+        if self.kind in DRAWN_KINDS and marker["kind"] != self.kind:
+            raise OutputError(f"{self.where}: holds a teleobs {marker['kind']} output; "
+                              f"--force of `teleobs {self.kind}` replaces only its own kind")
         return st.st_dev, st.st_ino
 
     @contextmanager

@@ -238,11 +238,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """Draw a run's figures (`report.runplot.FIGURES`) into ``--out`` in one move."""
-    from .report.rundir import load_run
+    from .report.rundir import check_out_of_run, load_run
     from .report.runplot import plot_run
 
     traj = load_run(args.run_dir)
     out = args.out if args.out is not None else str(Path(args.run_dir) / "plots")
+    check_out_of_run(args.run_dir, out)
     with prepare_output(out, args.force, "plot", _command_line(args)) as output:
         with output.writing() as tmp:
             written = plot_run(traj, tmp)
@@ -269,16 +270,30 @@ def _command_line(args: argparse.Namespace) -> str:
     return shlex.join(parts)
 
 
+def _plot_into(d: Path, traj: Trajectory, out: Path) -> None:
+    """`run --plot`: the figures into ``d``; a figure that fails costs the figures, not the
+    run (one line says how to draw them again)."""
+    import shutil
+
+    from .report.runplot import plot_run
+
+    d.mkdir()
+    try:
+        plot_run(traj, d)
+        # so that `teleobs plot OUT --force` may replace them
+        write_marker(d, "plot", shlex.join(["teleobs", "plot", str(out)]))
+    except Exception as exc:  # noqa: BLE001 - any drawing error: keep the run
+        shutil.rmtree(d, ignore_errors=True)
+        print(f"teleobs: warning: the figures failed ({type(exc).__name__}: "
+              f"{str(exc).splitlines()[0] if str(exc) else ''}); the run is saved; draw them "
+              f"with `teleobs plot {out}`", file=sys.stderr)
+
+
 def _write_atomically(output: Output, traj: Trajectory, scenario_toml: str,
                       metrics: dict[str, Any], plot: bool = False) -> None:
     with output.writing() as tmp:
         if plot:
-            from .report.runplot import plot_run
-
-            (tmp / "plots").mkdir()
-            plot_run(traj, tmp / "plots")
-            # so that `teleobs plot OUT --force` may replace them
-            write_marker(tmp / "plots", "plot", shlex.join(["teleobs", "plot", str(output.path)]))
+            _plot_into(tmp / "plots", traj, output.path)
         traj.save(tmp / "trajectory.npz")
         (tmp / "scenario.toml").write_text(scenario_toml, encoding="utf-8")
         (tmp / "metrics.json").write_text(
@@ -353,7 +368,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Re-create the paper's study into ``--out``."""
-    from .report import reproduce
+    from .report.reproduce import reproduce
 
     start = time.monotonic()
     result = reproduce(args.out, seeds=args.seeds, jobs=args.jobs, duration=args.duration,
@@ -372,7 +387,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     check (the run, the request, the place) first, then the directory in one move."""
     from .batch.jobs import ProgressBar
     from .report import animate as anim
-    from .report.rundir import load_run
+    from .report.rundir import check_out_of_run, load_run
 
     formats = (args.format, "html")
     out = args.out if args.out is not None else str(Path(args.run_dir) / "animation")
@@ -384,9 +399,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     t_last = float(traj.t[-1])
     if args.still is not None and not 0.0 <= args.still <= t_last:
         return _fail(f"--still = {args.still:g}: not within the run, 0 … {t_last:g} s")
-    run_real, out_real = Path(args.run_dir).resolve(), Path(out).resolve()
-    if out_real == run_real or out_real in run_real.parents:
-        return _fail(f"--out = {out!r}: holds the run it would animate; name another directory")
+    check_out_of_run(args.run_dir, out)
     command = _command_line(argparse.Namespace(**{**vars(args), "scenario": args.run_dir,
                                                   "run_dir": None}))
     try:
@@ -399,7 +412,11 @@ def cmd_animate(args: argparse.Namespace) -> int:
     n = anim.frame_count(float(traj.t[-1]), args.speed, args.fps)
     still = f", {anim.STILL}" if args.still is not None else ""
     print(f"wrote {output.path}/{anim.FILES[args.format]}, {anim.FILES['html']}{still} ({n} "
-          f"frames at {args.fps} per second, {args.speed:g}× real time)")
+          f"frame{'' if n == 1 else 's'} at {args.fps} per second, {args.speed:g}× real time)")
+    if n < 10:  # e.g. a run that diverged within 50 ms
+        print(f"teleobs: note: {t_last:g} s of run make only {n} frame{'' if n == 1 else 's'}; "
+              f"a slower --speed (e.g. {max(t_last * args.fps / 50, 1e-4):.2g}) shows more",
+              file=sys.stderr)
     return 0
 
 

@@ -61,7 +61,7 @@ def test_simulate_reports_increasing_times_and_changes_nothing(engine, fast_tick
     assert with_cb.status == without.status
     last = float(without.signals["t"][-1])
     assert seen, "the callback was never called"
-    assert all(b > a for a, b in zip(seen, seen[1:], strict=False)), "not increasing"
+    assert all(b >= a for a, b in zip(seen, seen[1:], strict=False)), "went back in time"
     assert seen[-1] == last
     # ticks while the run went on, not only the final one
     assert any(0.0 < t < last for t in seen), seen

@@ -335,3 +335,13 @@ def test_still_is_the_frame_at_that_time(tmp_path, capsys):
     assert main(["animate", str(run), "--out", str(tmp_path / "a"), "--still", "5"]) == 2
     assert "--still = 5: not within the run" in capsys.readouterr().err
     assert not (tmp_path / "a").exists()
+
+
+def test_gif_delays_keep_real_time_for_any_rate():
+    from teleobs.report.animate import gif_durations
+
+    for fps in (7, 10, 15, 20, 24, 30, 40, 50):
+        d = gif_durations(301, fps)
+        assert all(x % 10 == 0 and x > 0 for x in d)
+        # the delays add up to the frames' real time, within one hundredth of a second
+        assert abs(sum(d) - 301 * 1000 / fps) <= 5

@@ -70,7 +70,7 @@ def test_a_diverged_run_alone_fills_its_axes(params):
     assert hi - lo < 2 * (np.ptp(calm) + 1.0)
     assert any("diverged" in t.get_text() for t in ax.texts)
     # the true θ is on scale in the θ panels
-    for ax, true in zip(fig.axes[4:6], figures.TRUE_THETA, strict=True):
+    for ax, true in zip(fig.axes[4:6], (1.0, 2.0), strict=True):
         lo, hi = ax.get_ylim()
         assert lo < true < hi
     figures._plt().close(fig)

@@ -19,6 +19,10 @@ def _check_outputs(out, traj):
         assert pdf.read_bytes()[:5] == b"%PDF-"
         fig = runplot.run_figure(traj, which)
         w, h = fig.get_size_inches() * style.DPI
+        for ax in fig.axes:  # every panel drawn has a curve of the run's data
+            if ax.axison:
+                assert any(np.isfinite(np.asarray(line.get_ydata(), float)).sum() >= 2
+                           for line in ax.lines), (which, ax.get_title(loc="left"))
         runplot._plt().close(fig)
         with Image.open(png) as image:
             assert image.format == "PNG"
@@ -121,3 +125,49 @@ def test_plot_errors_are_one_line(tmp_path, capsys, make):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(d) in err
     assert not (d / "plots").exists()
+
+
+def test_no_text_relies_on_a_combining_hat(tmp_path):
+    """U+0302 after a letter is lost at PNG resolution: every hat is mathtext."""
+    from matplotlib.text import Text
+
+    from teleobs.report import figures
+
+    nic = simulate(load_scenario("paper/params", {"observer": "nicosia", "duration": 0.1}))
+    eaob = simulate(load_scenario("paper/params", {"duration": 0.1}))
+    figs = [runplot.run_figure(t, w) for t in (nic, eaob) for w in runplot.FIGURES]
+    figs += [figures.paper_figure([t], "paper/params", t.observer, side)
+             for t in (nic, eaob) for side in ("master", "slave")]
+    figs.append(figures.comparison_figure([eaob], [nic], "paper/params"))
+    for fig in figs:
+        for text in fig.findobj(Text):
+            assert "\u0302" not in text.get_text(), text.get_text()
+        runplot._plt().close(fig)
+
+
+def test_a_diverged_run_leaves_room_for_the_true_forces():
+    traj = simulate(load_scenario("paper/params", {"observer": "nicosia", "duration": 0.3}))
+    fig = runplot.run_figure(traj, "forces")
+    for c, ax in enumerate(fig.axes):
+        lo, hi = ax.get_ylim()
+        true = np.concatenate([traj.f_h[:, c], traj.f_e[:, c]])
+        # the true forces (about 5 N) are not a flat line under the estimates' blow-up (200 N)
+        assert np.ptp(true) > 0.2 * (hi - lo), (np.ptp(true), lo, hi)
+    runplot._plt().close(fig)
+
+
+def test_plot_never_replaces_the_run_or_another_output(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["run", "paper/nominal", "--set", "duration=0.05", "--out", str(run)]) == 0
+    other = tmp_path / "other"
+    assert main(["run", "paper/nominal", "--set", "duration=0.05", "--out", str(other)]) == 0
+    capsys.readouterr()
+    for out in (run, tmp_path):
+        assert main(["plot", str(run), "--out", str(out), "--force"]) == 2
+        assert "holds the run it would draw" in capsys.readouterr().err
+    assert main(["plot", str(run), "--out", str(other), "--force"]) == 2
+    assert "replaces only its own kind" in capsys.readouterr().err
+    assert main(["animate", str(run), "--out", str(other), "--force"]) == 2
+    assert "replaces only its own kind" in capsys.readouterr().err
+    for d in (run, other):
+        assert (d / "trajectory.npz").is_file() and (d / "metrics.json").is_file()

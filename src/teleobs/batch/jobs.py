@@ -78,14 +78,21 @@ def execute(spec: RunSpec, progress: Callable[[float], None] | None = None) -> R
 
 
 def durations(specs: list[RunSpec]) -> list[float]:
-    """The simulated duration of each spec (its scenario's ``duration``; the seed does not
-    change it, so that one scenario is loaded per other setting)."""
-    seen: dict[tuple[str, str, tuple[tuple[str, Any], ...]], float] = {}
+    """The simulated duration of each spec (its scenario's ``duration``)."""
+    return [d for d, _ in _lengths(specs)]
+
+
+def _lengths(specs: list[RunSpec]) -> list[tuple[float, float]]:
+    """Each spec's simulated duration (s) and samples per simulated second (``1 / dt``: a run
+    at 0.1 ms is ten times the work of one at 1 ms); the seed changes neither, so one scenario
+    is loaded per other setting."""
+    seen: dict[tuple[str, str, tuple[tuple[str, Any], ...]], tuple[float, float]] = {}
     out = []
     for spec in specs:
         key = (spec.preset, spec.observer, spec.changes)
         if key not in seen:
-            seen[key] = float(_scenario(spec).duration)
+            sc = _scenario(spec)
+            seen[key] = (float(sc.duration), 1.0 / float(sc.dt))
         out.append(seen[key])
     return out
 
@@ -155,18 +162,20 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
     # the simulated time each run has reached; no lock (a worker terminated while holding it
     # would hang the parent): one double written by one worker at a time, read for display
     reached: Any = context.RawArray("d", len(specs)) if ticker else None
-    lengths = durations(specs) if ticker else []
+    lengths = _lengths(specs) if ticker else []
     finished = [False] * len(specs)
     count = 0
 
     def redraw(what: str) -> None:
         assert ticker is not None and reached is not None
-        total = sum(lengths)
+        # the share of the samples done (a sample costs about the same in every run)
+        total = sum(d * w for d, w in lengths)
         if count == len(specs) or total <= 0.0:
             fraction = count / max(len(specs), 1)
         else:
-            fraction = sum(d if f else min(max(r, 0.0), d)
-                           for d, f, r in zip(lengths, finished, reached, strict=True)) / total
+            fraction = sum(w * (d if f else min(max(r, 0.0), d))
+                           for (d, w), f, r in zip(lengths, finished, reached,
+                                                   strict=True)) / total
         ticker(count, len(specs), fraction, jobs, what)
 
     def take(i: int, res: RunResult) -> None:

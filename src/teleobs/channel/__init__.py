@@ -54,7 +54,11 @@ class IdealChannel:
         return None, packet
 
 
-#: the registry of channels (`build` and the engines read it)
-CHANNELS = {"ideal": IdealChannel}
+from .network import NetworkChannel  # noqa: E402  (after the protocol it implements)
 
-__all__ = ["CHANNELS", "Channel", "IdealChannel", "MasterToSlave", "SlaveToMaster"]
+#: the registry of channels (`build` and the engines read it): ``ideal`` when nothing is
+#: delayed, lost or buffered, else ``network`` (`network.NetworkChannel`, ``channel.*`` keys)
+CHANNELS: dict[str, Any] = {"ideal": IdealChannel, "network": NetworkChannel}
+
+__all__ = ["CHANNELS", "Channel", "IdealChannel", "MasterToSlave", "NetworkChannel",
+           "SlaveToMaster"]

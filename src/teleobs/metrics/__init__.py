@@ -62,6 +62,7 @@ def compute_metrics(traj: Trajectory) -> dict[str, Any]:
                              "rejected": int(np.sum(status[:, i] == 2))}
                       for i, side in enumerate(("master", "slave"))}
     out["covariance"] = traj.covariance
+    out["channel"] = traj.channel
     last = -1 if traj.n_steps else None
     for name in ("theta_m_hat", "theta_s_hat", "f_h", "f_e", "f_h_hat", "f_e_hat", "z_s"):
         out[f"final_{name}"] = (getattr(traj, name)[last].tolist() if last is not None

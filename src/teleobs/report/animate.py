@@ -77,6 +77,14 @@ def frame_count(t_last: float, speed: float = 1.0, fps: float = 20) -> int:
     return int(math.floor(float(t_last) * fps / speed + _EPS)) + 1
 
 
+def gif_durations(frames: int, fps: int) -> list[int]:
+    """Each GIF frame's delay in ms, whole hundredths of a second (a GIF's unit) whose sums
+    follow ``k · 1000 / fps``: real time on average for any ``fps`` (1000 / 30 ms alone would be
+    stored as 30 ms and play 11% fast)."""
+    ends = [10 * round(k * 100 / fps) for k in range(frames + 1)]
+    return [b - a for a, b in zip(ends[:-1], ends[1:], strict=True)]
+
+
 def frame_times(t_last: float, speed: float = 1.0, fps: float = 20) -> np.ndarray:
     """The simulated times of the frames, ``k · speed / fps`` (`frame_count` of them)."""
     return np.arange(frame_count(t_last, speed, fps)) * (speed / fps)
@@ -164,7 +172,7 @@ def animate(traj: Trajectory, out_dir: str | Path, formats: Sequence[str] = ("gi
         path = out / FILES[fmt]
         if fmt == "gif":
             frames[0].save(path, format="GIF", save_all=True, append_images=frames[1:],
-                           duration=1000 / fps, loop=0, disposal=1)
+                           duration=gif_durations(len(frames), fps), loop=0, disposal=1)
         elif fmt == "html":
             path.write_text(_page(scene, pngs, speed, fps), encoding="utf-8")
         written.append(path)
@@ -654,4 +662,4 @@ def _page(scene: _Scene, pngs: Iterable[bytes], speed: float, fps: int) -> str:
 
 
 __all__ = ["FILES", "MAX_FPS", "MAX_FRAMES", "AnimationError", "VideoUnavailable", "animate",
-           "check_request", "frame_count", "frame_times"]
+           "check_request", "frame_count", "frame_times", "gif_durations"]

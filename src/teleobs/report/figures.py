@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..simulation import Trajectory
+from ..simulation.build import true_theta
 from . import style
 from .rundir import scenario_of
 
@@ -24,7 +25,6 @@ CONDITION = {
                   "actual parameters",
 }
 APPROACH = {"eaob": "EAOB based approach", "nicosia": "Nicosia observer based approach"}
-TRUE_THETA = (1.0, 2.0)
 
 
 def figure_number(preset: str, observer: str, side: str) -> int:
@@ -55,24 +55,27 @@ def _end(traj: Trajectory) -> float:
 
 def _draw(ax: Any, runs: list[Trajectory], get: Callable[[Trajectory], np.ndarray],
           colour: str, label: str) -> list[np.ndarray]:
-    """Seed 0 (``runs[0]``) as a line and, for several seeds, the mean and 95% band of those
-    that did not diverge; returns the curves that may set the y-limits (none when seed 0
-    diverged: its calm part only)."""
+    """Seed 0 (``runs[0]``) as a line and, for several seeds, the mean and the 2.5–97.5
+    percentile band of those that did not diverge; returns the curves that may set the
+    y-limits (when seed 0 diverged: its calm part only)."""
     first = runs[0]
     t_div = _t_div(first)
     y0 = get(first)
     status = "" if first.status == "ok" else f" ({first.status})"
     ax.plot(first.t, y0, lw=0.8, color=colour, label=f"{label}, seed {first.seed}{status}")
     calm = [style.calm(first.t, y0, t_div)]
-    whole = [r for r in runs if r.status != "diverged" and r.n_steps == first.n_steps]
+    whole = [r for r in runs if r.status != "diverged"]
+    gone = len(runs) - len(whole)
     if len(runs) > 1 and len(whole) > 1:
         mean, lo, hi = style.band([get(r) for r in whole])
-        gone = len(runs) - len(whole)
-        note = f", {gone} diverged left out" if gone else ""
-        ax.fill_between(whole[0].t, lo, hi, color=colour, alpha=0.22, lw=0,
-                        label=f"{label}, 95% of {len(whole)} seeds{note}")
-        ax.plot(whole[0].t, mean, lw=0.8, ls="--", color=colour, label=f"{label}, mean")
+        note = f"; {gone} of {len(runs)} diverged, left out" if gone else ""
+        ax.fill_between(whole[0].t[:mean.size], lo, hi, color=colour, alpha=0.22, lw=0,
+                        label=f"{label}, 2.5–97.5 percentile of {len(whole)} seeds{note}")
+        ax.plot(whole[0].t[:mean.size], mean, lw=0.8, ls="--", color=colour,
+                label=f"{label}, mean")
         calm += [lo, hi]
+    elif gone and len(runs) > 1:
+        ax.plot([], [], color=colour, label=f"{label}: {gone} of {len(runs)} seeds diverged")
     style.mark_divergence(ax, t_div, colour if colour != style.TRUE else style.DIVERGED)
     return calm
 
@@ -122,7 +125,7 @@ def _column(get: Callable[[Trajectory], np.ndarray], c: int) -> Callable[[Trajec
 
 def paper_figure(runs: list[Trajectory], preset: str, observer: str, side: str) -> Any:
     """One of Figs 2-17: panels a/b, c/d, e/f as Section 4.3.2 describes them, for seed 0
-    (``runs[0]``) and, with several seeds, their mean and 95% band.
+    (``runs[0]``) and, with several seeds, their mean and 2.5–97.5 percentile band.
 
     An observer that does not estimate θ (Nicosia) gets its fixed nominal θ drawn in e/f,
     labelled so."""
@@ -131,6 +134,7 @@ def paper_figure(runs: list[Trajectory], preset: str, observer: str, side: str) 
     letters = iter("abcdef")
     axis_names = style.axis_names(runs[0].scenario_toml)
     estimates = _estimates_theta(observer)
+    truth = true_theta(scenario_of(runs[0]), side)
     for r, (label, get, unit, is_theta) in enumerate(_rows(side)):
         for c in range(2):
             if is_theta:
@@ -140,7 +144,7 @@ def paper_figure(runs: list[Trajectory], preset: str, observer: str, side: str) 
             else:
                 title = f"{next(letters)}) {label} along {axis_names[c]}"
             _panel(axes[r, c], runs, _column(get, c), title, unit,
-                   TRUE_THETA[c] if is_theta else None)
+                   float(truth[c]) if is_theta else None)
     fig.suptitle(caption(preset, observer, side), fontsize=10, wrap=True)
     return fig
 
@@ -174,9 +178,9 @@ def comparison_figure(eaob: list[Trajectory], nicosia: list[Trajectory], preset:
                                style.name(runs[0].observer))
                 (calm_only if _t_div(runs[0]) is not None else fit).extend(curves)
             if r == 3:
-                ax.axhline(TRUE_THETA[c], color=style.TRUE, ls=":", lw=1.0,
-                           label=f"true {TRUE_THETA[c]:g}")
-                fit.append(np.array([TRUE_THETA[c]]))
+                true = float(true_theta(scenario_of(eaob[0]), "slave")[c])
+                ax.axhline(true, color=style.TRUE, ls=":", lw=1.0, label=f"true {true:g}")
+                fit.append(np.array([true]))
                 title = f"$\\hat{{\\theta}}_{{s,{c + 1}}}$ (Nicosia: its fixed nominal θ)"
             else:
                 title = f"{label} along {names[c]}"
@@ -216,7 +220,8 @@ def robot_figure(eaob: Trajectory, nicosia: Trajectory, preset: str, mass: float
             axes[1, c].plot(traj.t, traj.z_s[:, c], color=colour, lw=0.8,
                             label=f"$Z_{{s,{names[c]}}}$ ({who} run)")
         style.finish(axes[0, c], f"contact force along {names[c]}", "N")
-        if env.kind == "wall" and env.normal[c] != 0.0:
+        # a wall along this axis (its normal is this axis) is a level in this panel
+        if env.kind == "wall" and np.count_nonzero(env.normal) == 1 and env.normal[c] != 0.0:
             axes[1, c].axhline(env.rest[c], color="0.35", lw=2.0, alpha=0.6,
                                label=f"wall at {names[c]} = {env.rest[c]:g} m")
         style.finish(axes[1, c], f"slave end effector along {names[c]}", "m")
@@ -228,6 +233,8 @@ def robot_figure(eaob: Trajectory, nicosia: Trajectory, preset: str, mass: float
                 label=f"EAOB {side} payload")
         ax.axhline(true, color=style.TRUE, ls=":", lw=1.0, label=f"true {true:g} kg")
         style.finish(ax, f"estimated {side} payload mass (Nicosia: –, not estimated)", "kg")
+    for ax in axes[2, 2:]:  # a payload per side: two panels
+        ax.set_axis_off()
     for ax in axes.flat:
         ax.set_xlim(0.0, eaob.duration)
     fig.suptitle(f"{preset}: {ROBOTS[preset]} (seed 0)", fontsize=10)

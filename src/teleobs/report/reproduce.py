@@ -98,7 +98,7 @@ def reproduce(out: str | Path, seeds: int = 10, jobs: int | None = None,
     return claims
 
 
-def _case_sections(d: Path, seeds: int) -> list[Section]:
+def _case_sections(d: Path) -> list[Section]:
     """A subsection per case, in the paper's order, then the URDF robots: its figures."""
     out = []
     for pid in (*figures.PRESETS, *figures.ROBOTS):
@@ -242,9 +242,9 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
     passed = sum(c.passed for c in claims)
     intro = (f"<p>teleobs {__version__}: the paper's simulation study re-run — {len(results)} "
              f"runs of {duration:g} s (seed 0 for the noise-free cases, {seeds} seeds for the "
-             f"noisy ones); the runs took {seconds:.0f} s of wall time. <b>{passed} of "
-             f"{len(claims)} claims pass.</b> Every run is listed with the command that "
-             f"repeats it in <code>runs.json</code>.</p>"
+             f"noisy ones); the runs took {seconds:.0f} s of wall time (then the figures). "
+             f"<b>{passed} of {len(claims)} claims pass.</b> Every run is listed with the "
+             f"command that repeats it in <code>runs.json</code>.</p>"
              "<p>Status: <i>ok</i> — completed and settled (the mean of f_h − f̂_e within "
              "<code>limits.settle_tolerance</code> of max |f_h| over the last "
              "<code>limits.settle_window</code>); <i>unsettled</i> — completed, not settled; "
@@ -262,9 +262,9 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
         Section("robots", "URDF robots (not in the paper; second half of each run)",
                 markdown_table(robots_md, "robots")),
         Section("cases", "Figures, case by case", "<p>In the paper's order. Seed 0 is drawn as "
-                "a line; for the noisy cases the mean and 95% band over the seeds are drawn "
-                "beside it. Each case ends with the figures of <code>teleobs plot</code> for "
-                "its EAOB run of seed 0.</p>", _case_sections(d, seeds)),
+                "a line; for the noisy cases the mean and the 2.5–97.5 percentile band over "
+                "the seeds are drawn beside it. Each case ends with the figures of "
+                "<code>teleobs plot</code> for its EAOB run of seed 0.</p>", _case_sections(d)),
     ]
     (d / "report.html").write_text(page("teleobs: reproducing the EAOB paper", intro, sections),
                                    encoding="utf-8")

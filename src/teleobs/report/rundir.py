@@ -48,9 +48,18 @@ def load_run(run_dir: str | Path) -> Trajectory:
     return traj
 
 
+def check_out_of_run(run_dir: str | Path, out: str | Path) -> None:
+    """`RunDirError` if the output ``out`` is the run directory or holds it (replacing it
+    would delete the run)."""
+    run_real, out_real = Path(run_dir).resolve(), Path(out).resolve()
+    if out_real == run_real or out_real in run_real.parents:
+        raise RunDirError(f"--out = {str(out)!r}: holds the run it would draw; name another "
+                          "directory")
+
+
 def scenario_of(traj: Trajectory) -> Scenario:
     """The resolved scenario that produced ``traj`` (its ``scenario_toml``)."""
     return scenario_from_dict(tomllib.loads(traj.scenario_toml))
 
 
-__all__ = ["RunDirError", "load_run", "scenario_of"]
+__all__ = ["RunDirError", "check_out_of_run", "load_run", "scenario_of"]

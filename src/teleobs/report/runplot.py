@@ -2,8 +2,8 @@
 
 `FIGURES` names each figure (its file stem) and what it shows; `plot_run` draws them all.
 Task axes are named as in the run's scenario (`style.axis_names`). A diverged run is drawn to
-its last sample: the time axis ends there, the y-axes are fitted to its calm part (the first
-90% of its life, `style.calm`) and the divergence is marked.
+its last sample: the time axis ends there, the y-axes are fitted to its calm part (before the
+blow-up, `style.calm`) and the divergence is marked.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import numpy as np
 
 from ..observers import OBSERVERS
 from ..simulation import Trajectory
+from ..simulation.build import true_theta
 from . import style
 from .rundir import scenario_of
 
@@ -143,19 +144,35 @@ def _environment(ax: Any, run: _Run, i: int, j: int) -> None:
 
 def _paths(run: _Run) -> Any:
     tr = run.traj
+    if len(run.axes) == 1:  # one task axis: the path is Z against time
+        fig, axes = _grid(1, 1, width=5.0, height=3.0)
+        ax = axes[0, 0]
+        for sig, side, sym in (("z_m", "master", "m"), ("z_s", "slave", "s")):
+            ax.plot(run.t, getattr(tr, sig)[:, 0], color=style.SIDE[side], lw=0.9,
+                    label=style.math("Z", False, sym))
+        ax.axhline(run.sc.environment.rest[0], color="0.35", lw=2.0, alpha=0.6,
+                   label="wall" if run.sc.environment.kind == "wall" else "spring anchor")
+        style.finish(ax, f"end effectors along {run.axes[0]}", "m")
+        run.finish_time_axis(ax, [tr.z_m[:, 0], tr.z_s[:, 0]])
+        return fig
     fig, axes = _grid(1, 1, width=5.0, height=4.6)
     ax = axes[0, 0]
-    i, j = (0, 1) if len(run.axes) > 1 else (0, 0)
+    # the first two task axes (a third, if any, is in the positions figure)
+    i, j = 0, 1
     for sig, side, sym in (("z_m", "master", "m"), ("z_s", "slave", "s")):
         z = getattr(tr, sig)
         ax.plot(z[:, i], z[:, j], color=style.SIDE[side], lw=0.9, label=style.math("Z", False,
                                                                                     sym))
         ax.plot(z[0, i], z[0, j], marker="o", color=style.SIDE[side], ms=4)
         ax.plot(z[-1, i], z[-1, j], marker="s", color=style.SIDE[side], ms=4)
+    # the spring's anchor is in view; a wall is drawn across whatever the paths span
+    anchor = run.sc.environment.kind != "wall"
     x = np.concatenate([style.calm(run.t, tr.z_m[:, i], run.t_div),
-                        style.calm(run.t, tr.z_s[:, i], run.t_div), [run.sc.environment.rest[i]]])
+                        style.calm(run.t, tr.z_s[:, i], run.t_div),
+                        [run.sc.environment.rest[i]] if anchor else []])
     y = np.concatenate([style.calm(run.t, tr.z_m[:, j], run.t_div),
-                        style.calm(run.t, tr.z_s[:, j], run.t_div), [run.sc.environment.rest[j]]])
+                        style.calm(run.t, tr.z_s[:, j], run.t_div),
+                        [run.sc.environment.rest[j]] if anchor else []])
     _environment(ax, run, i, j)
     pad = 0.1 * max(float(np.ptp(x)), float(np.ptp(y)), 1e-3)
     ax.set_xlim(x.min() - pad, x.max() + pad)
@@ -170,8 +187,7 @@ def _theta(run: _Run) -> Any:
     tr, sc = run.traj, run.sc
     p = tr.theta_m_hat.shape[1]
     fig, axes = _grid(1, 2, height=3.0)
-    true = {"master": np.asarray(sc.robot.theta, float),
-            "slave": np.asarray(sc.robot.slave_theta or sc.robot.theta, float)}
+    true = {side: true_theta(sc, side) for side in ("master", "slave")}
     unit = "kg" if sc.robot.kind == "urdf" else "kg·m²"
     for c, (side, sig) in enumerate((("master", "theta_m_hat"), ("slave", "theta_s_hat"))):
         ax = axes[0, c]
@@ -189,7 +205,7 @@ def _theta(run: _Run) -> Any:
             ax.axhline(true[side][k], color=line.get_color(), ls=":", lw=1.0,
                        label=f"true $\\theta_{{{k + 1}}}$ = {true[side][k]:g}")
             curves += [y, np.array([true[side][k]])]
-        style.finish(ax, f"{side} θ̂", unit)
+        style.finish(ax, f"{side} " + style.math("\\theta", True), unit)
         run.finish_time_axis(ax, curves)
     return fig
 
@@ -218,9 +234,14 @@ def _filter(run: _Run) -> Any:
         r = y - qh
         for k in range(r.shape[1]):
             ax.plot(run.t, r[:, k], lw=0.7, label=f"joint {k + 1}")
-        style.finish(ax, f"{side}: $y_{sym} - \\hat{{q}}_{sym}$ (limit ±{limit:g} rad)", "rad")
+        style.finish(ax, f"{side}: $y_{sym} - \\hat{{q}}_{sym}$ (dashed: the divergence "
+                     f"test's ±{limit:g} rad)", "rad")
         ax.legend(fontsize=6, frameon=False, ncol=2 if r.shape[1] > 3 else 1)
-        run.finish_time_axis(ax, [np.nan_to_num(r[:, k]) for k in range(r.shape[1])])
+        run.finish_time_axis(ax, [r[:, k] for k in range(r.shape[1])])
+        lo, hi = ax.get_ylim()
+        for bound in (-limit, limit):  # drawn where it is on scale only
+            if lo <= bound <= hi:
+                ax.axhline(bound, color=style.DIVERGED, ls="--", lw=0.8)
         ax = axes[1, c]
         status = tr.sample_status[:, c]
         counts = [int(np.sum(status == s)) for s in (0, 1, 2)]

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..observers import OBSERVERS
+from ..scenarios.io import scenario_from_dict
 
 #: PNG resolution (dots per inch): at 150 dpi the 7-pt tick labels and hats stay legible
 DPI = 150
@@ -43,10 +44,10 @@ def name(observer: str) -> str:
 def axis_names(scenario_toml: str) -> tuple[str, ...]:
     """World names of the task axes of a run's scenario (``x``, ``y``, ``z``): the planar arm's
     plane is x–y; a URDF robot's axes are ``robot.task_axes``."""
-    robot = tomllib.loads(scenario_toml).get("robot", {}) if scenario_toml else {}
-    if robot.get("kind", "planar2r") == "urdf":
-        return tuple("xyz"[int(a)] for a in robot.get("task_axes", [0, 1]))
-    return ("x", "y")
+    if not scenario_toml:
+        return ("x", "y")
+    robot = scenario_from_dict(tomllib.loads(scenario_toml)).robot
+    return tuple("xyz"[a] for a in robot.task_axes) if robot.kind == "urdf" else ("x", "y")
 
 
 def math(symbol: str, hat: bool = False, index: str | None = None) -> str:
@@ -70,11 +71,23 @@ def fit_ylim(ax: Any, series: Iterable[np.ndarray], pad: float = 0.08,
 
 
 def calm(t: np.ndarray, y: np.ndarray, t_diverged: float | None) -> np.ndarray:
-    """The part of a diverged run's ``y`` before its final blow-up (the first 90% of its time
-    to divergence); all of ``y`` for a run that did not diverge."""
+    """The part of a diverged run's ``y`` before its blow-up; all of ``y`` for a run that did
+    not diverge. The blow-up starts at the first sample after the first half of the run's life
+    that leaves the first half's envelope by more than 3 × the first half's spread (and within
+    the first 90% of its life in any case)."""
     if t_diverged is None:
         return y
-    return y[t <= 0.9 * t_diverged]
+    y = np.asarray(y, float)
+    life = t <= 0.9 * t_diverged
+    first = y[t <= 0.5 * t_diverged]
+    first = first[np.isfinite(first)]
+    if first.size == 0:
+        return y[life]
+    spread = max(float(np.ptp(first)), 0.1 * float(np.abs(first).max()), 1e-9)
+    lo, hi = float(first.min()) - 3 * spread, float(first.max()) + 3 * spread
+    out = life & ((y < lo) | (y > hi))
+    end = int(np.argmax(out)) if out.any() else int(life.sum())
+    return y[:end]
 
 
 def mark_divergence(ax: Any, t_diverged: float | None, colour_: str = DIVERGED,

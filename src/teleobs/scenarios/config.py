@@ -16,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..channel.network import JITTER_MODELS, LOSS_MODELS, MISSING, ORDERS
+from ..channel.profiles import PROFILES
 from ..interaction import ENVIRONMENTS
 from ..model.registry import BACKENDS, ROBOTS, SHIPPED
 from ..observers import DISCRETISATIONS, OBSERVERS
@@ -226,6 +228,38 @@ class NicosiaConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ChannelConfig:
+    """The network between the two sides, the same model in each direction
+    (`channel.network`); a profile sets several keys at once, any key given overrides it."""
+
+    profile: str = param("ideal", "-", "network profile: " + ", ".join(PROFILES) + " (teleobs "
+                         "keys channel; README, Delay); ideal is the paper's channel", "choice",
+                         choices=tuple(PROFILES))
+    delay: tuple[float, float] = param((0.0, 0.0), "s", "one-way delay: a number, or "
+                                       "[forward, backward] (master → slave, slave → master)",
+                                       "delay")
+    jitter: float = param(0.0, "s", "delay jitter: uniform half-width, or normal σ (truncated at "
+                          "±3σ); the delay is never below 0", "nonneg")
+    jitter_model: str = param("uniform", "-", "uniform or normal", "choice",
+                              choices=JITTER_MODELS)
+    loss: float = param(0.0, "-", "probability that a packet is lost (the mean, for "
+                        "gilbert-elliott)", "probability")
+    loss_model: str = param("bernoulli", "-", "bernoulli (independent) or gilbert-elliott "
+                            "(bursts)", "choice", choices=LOSS_MODELS)
+    burst_length: float = param(1.0, "packets", "gilbert-elliott: mean length of a burst of "
+                                "lost packets (>= 1)", "positive")
+    order: str = param("fifo", "-", "fifo: a packet never overtakes an earlier one (the queue "
+                       "adds delay); allow: reordering happens", "choice", choices=ORDERS)
+    buffer: float = param(0.0, "s", "play-out delay of a jitter buffer: a packet is used at its "
+                          "send time + buffer, later ones count as lost (0: no buffer)",
+                          "nonneg")
+    missing: str = param("hold", "-", "a period without a new packet: hold the last one, or "
+                         "zero (zero-fill)", "choice", choices=MISSING)
+    method: str = param("none", "-", "coupling over the channel: none (the paper's signals "
+                        "as they are)", "choice", choices=("none",))
+
+
+@dataclass(frozen=True, kw_only=True)
 class LimitsConfig:
     """When a run counts as diverged (non-finite values and a covariance that is no longer
     positive definite always do) or as unsettled."""
@@ -270,6 +304,7 @@ class Scenario:
     controller: ControllerConfig = section(ControllerConfig)
     eaob: EaobConfig = section(EaobConfig)
     nicosia: NicosiaConfig = section(NicosiaConfig)
+    channel: ChannelConfig = section(ChannelConfig)
     limits: LimitsConfig = section(LimitsConfig)
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from .._files import human_bytes as _bytes
 from .._files import read_bounded
+from ..channel.profiles import PROFILES
 from ..record import Layout
 from .config import LimitsConfig, RobotConfig, Scenario, dimensions
 
@@ -159,12 +160,32 @@ def scenario_from_dict(data: dict[str, Any], overrides: dict[str, Any] | None = 
     for key, value in overrides.items():
         _set_dotted(data, key, value)
     _reject_unknown(data, Scenario, "")
+    _apply_profile(data)
     robot_data = data.get("robot", {})
     sc = _build(Scenario, data, "", _robot_dimensions(robot_data if isinstance(robot_data, dict)
                                                       else {}))
     _cross_check(sc)
     check_resources(sc)
     return sc
+
+
+def _apply_profile(data: dict[str, Any]) -> None:
+    """Fill the channel keys not given from ``channel.profile`` (an unknown profile is left for
+    the validation to name)."""
+    channel = data.get("channel")
+    if not isinstance(channel, dict):
+        return
+    profile = PROFILES.get(channel.get("profile", "ideal")) if isinstance(
+        channel.get("profile", "ideal"), str) else None
+    if profile is not None:
+        for key, value in profile[1].items():
+            channel.setdefault(key, value)
+
+
+def profile_values(profile: str) -> dict[str, Any]:
+    """Every channel key's value under ``profile`` (its own, else the default), canonical."""
+    sc = scenario_from_dict({"channel": {"profile": profile}})
+    return scenario_to_dict(sc)["channel"]
 
 
 def _robot_dimensions(robot: dict[str, Any]) -> dict[str, int]:
@@ -217,10 +238,23 @@ def _cross_check(sc: Scenario) -> None:
                             f"(duration = {sc.duration:g} s)")
     _robot_cross_check(sc)
     _environment_cross_check(sc)
+    _channel_cross_check(sc)
     if sc.sensor.outlier_probability > 0 and sc.sensor.noise_variance == 0:
         raise ScenarioError(f"sensor.outlier_probability = {sc.sensor.outlier_probability:g}: "
                             "outliers are measured in noise standard deviations; set "
                             "sensor.noise_variance > 0")
+
+
+def _channel_cross_check(sc: Scenario) -> None:
+    """A burst is at least one packet, and the Gilbert–Elliott chain must exist."""
+    ch = sc.channel
+    if ch.burst_length < 1.0:
+        raise ScenarioError(f"channel.burst_length = {ch.burst_length:g}: must be >= 1 packet")
+    if ch.loss_model == "gilbert-elliott" and ch.loss > ch.burst_length / (ch.burst_length + 1):
+        raise ScenarioError(f"channel.loss = {ch.loss:g}: more than bursts of "
+                            f"{ch.burst_length:g} packets allow (at most "
+                            f"{ch.burst_length / (ch.burst_length + 1):.4g}; "
+                            "channel.burst_length)")
 
 
 def _only_for(key: str, value: Any, kind: str) -> ScenarioError:
@@ -431,6 +465,14 @@ def dump_scenario(sc: Scenario) -> str:
         scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
         if name and scalars:
             lines.append(f"\n[{name}]")
+        if name == "channel":
+            # a key that its profile sets is a comment, so that another profile may replace it
+            given = profile_values(table["profile"])
+            for k, v in scalars.items():
+                mark = "# " if k != "profile" and v == given[k] else ""
+                note = f"  (profile {table['profile']})" if mark else ""
+                lines.append(f"{mark}{k} = {_toml_value(v)}{note}")
+            return
         lines.extend(f"{k} = {_toml_value(v)}" for k, v in scalars.items())
         for k, v in table.items():
             if isinstance(v, dict):
@@ -521,6 +563,11 @@ def check_value(key: str, value: Any, meta: Any, dims: dict[str, int], default: 
         if value > 10**9:
             raise fail("too large")
         return value
+    if check == "delay":  # one number for both directions, or [forward, backward]
+        pair = list(value) if isinstance(value, list | tuple) else [value, value]
+        if len(pair) != 2:
+            raise fail("expected a number or [forward, backward]")
+        return tuple(_number(v, "nonneg", fail) for v in pair)
     if check == "axes":
         if (not isinstance(value, list | tuple) or not value or len(set(value)) != len(value)
                 or any(isinstance(a, bool) or a not in (0, 1, 2) for a in value)):

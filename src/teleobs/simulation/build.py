@@ -4,10 +4,13 @@ registries (`model.registry.ROBOTS`, `observers.OBSERVERS`, `interaction.ENVIRON
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .._types import as_matrix
-from ..channel import CHANNELS
+from ..channel import CHANNELS, Channel
+from ..channel.network import Link
 from ..controllers import CONTROLLERS, MasterGains, SlaveGains
 from ..interaction import ENVIRONMENTS, OPERATORS, Agent
 from ..model import ManipulatorModel
@@ -18,11 +21,34 @@ from ..scenarios import Scenario
 from .system import TeleopSystem
 
 MASTER, SLAVE = +1.0, -1.0  # signs of J(q)ᵀ f in (15a) and (15b)
-#: the scenario has no channel key yet: both directions use this one
-CHANNEL = "ideal"
 #: the paper's laws
 MASTER_LAW, SLAVE_LAW = "master-force", "slave-position"
 OPERATOR = "filtered-step"
+
+
+def channel_kind(sc: Scenario) -> str:
+    """``ideal`` when neither direction delays, drops or buffers a packet, else ``network``."""
+    return "ideal" if all(link.ideal for link in links(sc)) else "network"
+
+
+def links(sc: Scenario) -> tuple[Link, Link]:
+    """The forward (master → slave) and backward `Link` of ``sc.channel``."""
+    ch = sc.channel
+    link = Link(jitter=ch.jitter, jitter_model=ch.jitter_model, loss=ch.loss,
+                loss_model=ch.loss_model, burst_length=ch.burst_length, order=ch.order,
+                buffer=ch.buffer, missing=ch.missing)
+    return (dataclasses.replace(link, delay=ch.delay[0]),
+            dataclasses.replace(link, delay=ch.delay[1]))
+
+
+def build_channels(sc: Scenario) -> tuple[Channel, Channel]:
+    """Both directions (`channel.CHANNELS`): master → slave, slave → master."""
+    kind = channel_kind(sc)
+    if kind == "ideal":
+        return CHANNELS["ideal"](), CHANNELS["ideal"]()
+    forward, backward = links(sc)
+    return (CHANNELS[kind](forward, sc.dt, sc.seed, "forward"),
+            CHANNELS[kind](backward, sc.dt, sc.seed, "backward"))
 
 
 def build_model(sc: Scenario) -> ManipulatorModel:
@@ -74,6 +100,7 @@ def build(sc: Scenario) -> TeleopSystem:
     gm, gs = sc.controller.master, sc.controller.slave
     q_ref = np.array(gm.q_ref, dtype=float) if gm.q_ref else np.zeros(model.nq)
     sensor = build_sensor(sc)
+    channels = build_channels(sc)
     return TeleopSystem(
         model=model,
         plant_m=RobotPlant(model.instance(), true_theta(sc, "master"), build_operator(sc),
@@ -84,8 +111,8 @@ def build(sc: Scenario) -> TeleopSystem:
         sensor_s=sensor,
         observer_m=build_observer(sc, model, "master"),
         observer_s=build_observer(sc, model, "slave"),
-        channel_ms=CHANNELS[CHANNEL](),
-        channel_sm=CHANNELS[CHANNEL](),
+        channel_ms=channels[0],
+        channel_sm=channels[1],
         controller_m=CONTROLLERS[MASTER_LAW](
             model.instance(),
             MasterGains(*(as_matrix(g) for g in (gm.K_mc, gm.K_mic, gm.K_md, gm.K_mp))),

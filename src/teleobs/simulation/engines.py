@@ -29,7 +29,7 @@ from ..model.planar2r_kernels import NQ
 from ..record import Layout
 from ..scenarios import Scenario
 from ..scenarios.io import n_samples
-from .build import CHANNEL, build
+from .build import build, channel_kind
 from .health import (
     DIV_COVARIANCE,
     DIV_INNOVATION,
@@ -71,6 +71,7 @@ class Outcome:
     t_diverged: float | None
     reason: str | None
     covariance: dict | None
+    channel: dict | None = None
 
 
 def n_steps(sc: Scenario) -> int:
@@ -83,6 +84,17 @@ def generators(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
     child spawned from the same seed, so that faults leave the noise sequence as it was)."""
     return (np.random.default_rng(seed),
             np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,))))
+
+
+def _channel(system: TeleopSystem, state: Any) -> dict | None:
+    """Each direction's packet counts and ages (`channel.network.NetworkChannel.summary`);
+    None for the ideal channel."""
+    out = {}
+    for name, ch, st in (("forward", system.channel_ms, state.ch_ms),
+                         ("backward", system.channel_sm, state.ch_sm)):
+        if hasattr(ch, "summary"):
+            out[name] = ch.summary(st)
+    return out or None
 
 
 def _covariance(cov: np.ndarray) -> dict | None:
@@ -135,7 +147,8 @@ class ReferenceEngine:
                     state, row = step(system, state, rng, fault_rng, rec[k])
                 except NUMERICAL_ERRORS as exc:
                     return Outcome(rec[:k], layout, "diverged", k * sc.dt,
-                                   f"{type(exc).__name__}: {exc}", _covariance(cov))
+                                   f"{type(exc).__name__}: {exc}", _covariance(cov),
+                                   _channel(system, state))
                 code, side, value = row_health(row, off, lim.max_speed, lim.max_force,
                                                positive_theta)
                 if code == OK:
@@ -154,8 +167,10 @@ class ReferenceEngine:
                             track_eigenvalues(P, cov[s])
                 if code != OK:
                     return Outcome(rec[:k], layout, "diverged", k * sc.dt,
-                                   reason(code, side, value, row, off, lim), _covariance(cov))
-        return Outcome(rec, layout, "ok", None, None, _covariance(cov))
+                                   reason(code, side, value, row, off, lim), _covariance(cov),
+                                   _channel(system, state))
+        return Outcome(rec, layout, "ok", None, None, _covariance(cov),
+                       _channel(system, state))
 
 
 # -- fast (compiled) -------------------------------------------------------------------------
@@ -196,8 +211,9 @@ class CompiledEngine:
 
         if sc.observer not in OBSERVERS:
             return f"observer {sc.observer!r} has no kernel in the compiled loop"
-        if CHANNEL != "ideal":
-            return f"channel {CHANNEL!r} has no kernel in the compiled loop"
+        if channel_kind(sc) != "ideal":
+            return (f"channel.profile = {sc.channel.profile!r}: a network channel has no kernel "
+                    "in the compiled loop (the reference engine runs it)")
         return None
 
     def params(self, sc: Scenario) -> tuple[Any, Any, Layout]:

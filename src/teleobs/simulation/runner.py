@@ -34,14 +34,15 @@ def check_settled(t: np.ndarray, f_h: np.ndarray, f_e_hat: np.ndarray, window: f
 
 
 class _Forward:
-    """A progress callback that passes on strictly increasing times only."""
+    """A progress callback that never goes back in time (a repeated time is passed on: the
+    compiled engine reports 0 s while it compiles, so that a progress line's clock moves)."""
 
     def __init__(self, progress: Progress):
         self.progress = progress
         self.last = -float("inf")
 
     def __call__(self, t: float) -> None:
-        if t > self.last:
+        if t >= self.last:
             self.last = t
             self.progress(t)
 
@@ -78,7 +79,8 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
             status, reason = "unsettled", why
     return Trajectory(signals=signals, duration=sc.duration, dt=sc.dt, seed=sc.seed,
                       observer=sc.observer, status=status, t_diverged=out.t_diverged,
-                      reason=reason, covariance=out.covariance, engine=runner.name,
+                      reason=reason, covariance=out.covariance, channel=out.channel,
+                      engine=runner.name,
                       scenario_toml=dump_scenario(sc))
 
 

@@ -29,6 +29,9 @@ class Trajectory:
     holds the health of each side's ``P``: ``min_eigenvalue`` and ``max_condition`` seen,
     ``[master, slave]``, checked every ``checked_every`` samples (positive definiteness is
     checked at every sample). ``engine`` is the engine that ran (`engines.ENGINES`).
+    ``channel`` (a network channel; None for the ideal one): per direction (``forward``
+    master → slave, ``backward``) the packets sent, lost, late and reordered, and delay and age
+    statistics (`channel.network.NetworkChannel.summary`).
     ``scenario_toml`` is the fully resolved scenario that produced the run; ``seed`` its seed.
     """
 
@@ -41,6 +44,7 @@ class Trajectory:
     t_diverged: float | None = None
     reason: str | None = None
     covariance: dict | None = None
+    channel: dict | None = None
     engine: str = "reference"
     scenario_toml: str = field(default="", repr=False)
 
