@@ -11,7 +11,7 @@ SRC = Path(__file__).parents[1] / "src" / "teleobs"
 #: lowest first: the loop's roles in the order the data flows (model → plant →
 #: observers/controllers → simulation → metrics/report → command line)
 LAYERS = [
-    {"_jit", "_types", "_linalg", "record", "_signals", "_files"},
+    {"_jit", "_types", "_linalg", "record", "_signals", "_files", "_progress"},
     {"model"},
     {"interaction", "channel"},
     {"plant"},

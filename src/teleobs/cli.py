@@ -221,7 +221,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides["seed"] = args.seed
     sc = load_scenario(args.scenario, overrides)
     engine = choose(sc, args.engine)  # before the output exists: a refusal writes nothing
-    from .batch.jobs import RunProgress
+    from ._progress import RunProgress
 
     with prepare_output(args.out, args.force, "run", _command_line(args)) as output:
         line = RunProgress(sc.duration)  # on a terminal, once the run has taken 2 s
@@ -385,7 +385,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def cmd_animate(args: argparse.Namespace) -> int:
     """Animate the run in ``RUN_DIR`` into ``--out`` (default ``RUN_DIR/animation``): every
     check (the run, the request, the place) first, then the directory in one move."""
-    from .batch.jobs import ProgressBar
+    from ._progress import ProgressBar
     from .report import animate as anim
     from .report.rundir import check_out_of_run, load_run
 

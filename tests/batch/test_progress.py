@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from teleobs.batch import jobs as jobs_module
+from teleobs import _progress as progress_module
 from teleobs.batch.jobs import ProgressBar, RunProgress, RunSpec, available_cores, run_all
 from teleobs.cli import main
 from teleobs.scenarios import load_scenario
@@ -123,7 +123,7 @@ RUN = ["run", "paper/nominal", "--engine", "reference", "--set", "duration=1.0"]
 
 
 def test_run_shows_a_ticking_line_on_a_terminal(tmp_path, monkeypatch, fast_ticks):
-    monkeypatch.setattr(jobs_module, "RUN_LINE_AFTER", 0.0)
+    monkeypatch.setattr(progress_module, "RUN_LINE_AFTER", 0.0)
     tty = FakeTTY()
     monkeypatch.setattr(sys, "stderr", tty)
     monkeypatch.setattr(sys, "stdout", tty)  # one stream: the order of the two is kept
@@ -143,13 +143,15 @@ def test_run_shows_a_ticking_line_on_a_terminal(tmp_path, monkeypatch, fast_tick
 def test_a_short_run_shows_no_line(tmp_path, monkeypatch, fast_ticks):
     tty = FakeTTY()
     monkeypatch.setattr(sys, "stderr", tty)
-    assert main([*RUN, "--out", str(tmp_path / "r")]) == 0  # well under RUN_LINE_AFTER
+    # "short" whatever this machine's load: the line would appear after an hour
+    monkeypatch.setattr(progress_module, "RUN_LINE_AFTER", 3600.0)
+    assert main([*RUN, "--out", str(tmp_path / "r")]) == 0
     assert tty.getvalue() == "teleobs: engine reference\n"
 
 
 def test_run_shows_no_line_when_stderr_is_not_a_terminal(tmp_path, monkeypatch, capsys,
                                                          fast_ticks):
-    monkeypatch.setattr(jobs_module, "RUN_LINE_AFTER", 0.0)
+    monkeypatch.setattr(progress_module, "RUN_LINE_AFTER", 0.0)
     assert main([*RUN, "--out", str(tmp_path / "r")]) == 0
     assert capsys.readouterr().err == "teleobs: engine reference\n"
 

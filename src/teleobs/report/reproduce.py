@@ -18,6 +18,7 @@ import base64
 import dataclasses
 import html
 import json
+import multiprocessing
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -136,10 +137,27 @@ def _slug(preset: str) -> str:
     return preset.replace("/", "_")
 
 
+#: the study's trajectories by run key, set before the figure workers are forked (they inherit
+#: it): a task names its runs (`_Run`) instead of carrying megabytes of arrays through a pipe
+_TRAJECTORIES: dict[str, Any] = {}
+
+
+class _Run(str):
+    """A task's reference to the trajectory of a run (its key)."""
+
+
+def _resolve(arg: Any) -> Any:
+    if isinstance(arg, _Run):
+        return _TRAJECTORIES[arg]
+    if isinstance(arg, list):
+        return [_resolve(a) for a in arg]
+    return arg
+
+
 def _render(task: tuple[Path, str, tuple]) -> str:
     """Draw and save one figure (runs in a worker process); returns its name."""
     stem, _, args = task
-    kind, args = args[0], args[1:]
+    kind, args = args[0], tuple(_resolve(a) for a in args[1:])
     if kind == "animate":
         animate(args[0], stem.parent, ("gif", "html"))
         return stem.parent.name
@@ -149,6 +167,27 @@ def _render(task: tuple[Path, str, tuple]) -> str:
     fig = draw[kind](*args)
     figures.save(fig, stem)
     return stem.name
+
+
+def _draw_all(tasks: list[tuple[Path, str, tuple[Any, ...]]], trajectories: dict[str, Any],
+              jobs: int | None, quiet: bool) -> None:
+    """Render every task, in ``jobs`` forked workers (they inherit ``trajectories``)."""
+    _TRAJECTORIES.update(trajectories)
+    bar = None if quiet else ProgressBar("figures  ")
+    try:
+        if jobs == 1:
+            names: Any = map(_render, tasks)
+            for i, name in enumerate(names):
+                if bar:
+                    bar(i + 1, len(tasks), name)
+            return
+        fork = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=fork) as pool:
+            for i, name in enumerate(pool.map(_render, tasks)):
+                if bar:
+                    bar(i + 1, len(tasks), name)
+    finally:
+        _TRAJECTORIES.clear()
 
 
 def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: int,
@@ -193,7 +232,7 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
 
     tasks: list[tuple[Path, str, tuple[Any, ...]]] = []
     for pid in figures.PRESETS:
-        trajs = {obs: [r.trajectory for r in main_runs(pid, obs)] for obs in OBSERVERS}
+        trajs = {obs: [_Run(r.spec.key) for r in main_runs(pid, obs)] for obs in OBSERVERS}
         for obs in OBSERVERS:
             for side in ("master", "slave"):
                 n = figures.figure_number(pid, obs, side)
@@ -210,11 +249,12 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
         robot_rows += [(pid, obs, runs[obs].metrics, mass) for obs in OBSERVERS]
         tasks.append((d / f"robot_{pid.replace('/', '_')}",
                       f"{pid}: {figures.ROBOTS[pid]}; EAOB and Nicosia (seed 0).",
-                      ("robot", runs["eaob"].trajectory, runs["nicosia"].trajectory, pid,
+                      ("robot", _Run(runs["eaob"].spec.key), _Run(runs["nicosia"].spec.key),
+                       pid,
                        mass)))
     for pid in (*figures.PRESETS, *figures.ROBOTS):
         # the figures of `teleobs plot` for one representative run per case: EAOB, seed 0
-        traj = main_runs(pid, "eaob")[0].trajectory
+        traj = _Run(main_runs(pid, "eaob")[0].spec.key)
         (d / "plots" / _slug(pid)).mkdir(parents=True, exist_ok=True)
         for which in runplot.FIGURES:
             tasks.append((d / "plots" / _slug(pid) / which,
@@ -222,20 +262,11 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
                           ("run", traj, which)))
     # the arms of paper/nominal moving, EAOB, seed 0 (first: it is the longest task)
     tasks.insert(0, (d / "animation" / "animation", "paper/nominal animated",
-                     ("animate", main_runs("paper/nominal", "eaob")[0].trajectory)))
+                     ("animate", _Run(main_runs("paper/nominal", "eaob")[0].spec.key))))
     robots_md = robots_markdown(robot_rows)
     (d / "robots.md").write_text(robots_md)
-    bar = None if quiet else ProgressBar("figures  ")
-    if jobs == 1:
-        done = map(_render, tasks)
-        for i, name in enumerate(done):
-            if bar:
-                bar(i + 1, len(tasks), name)
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for i, name in enumerate(pool.map(_render, tasks)):
-                if bar:
-                    bar(i + 1, len(tasks), name)
+    _draw_all(tasks, {k: r.trajectory for k, r in results.items()
+                      if r.trajectory is not None}, jobs, quiet)
     (d / "runs.json").write_text(json.dumps(finite_or_none(
         [{"key": k, "command": r.spec.command(), "status": r.metrics["status"],
           "seconds": round(r.seconds, 3)} for k, r in results.items()]), indent=2) + "\n")
