@@ -44,7 +44,9 @@ def test_keys_for_a_terminal_fit_100_columns_and_filter(capsys):
     heads = [line.split()[0] for line in lines if not line.startswith(" ")]
     assert heads == [key for key, *_ in scenario_keys()]
     assert main(["keys", "stiff"]) == 0
-    assert capsys.readouterr().out.splitlines()[0].startswith("environment.stiffness  [N/m]")
+    heads = [ln for ln in capsys.readouterr().out.splitlines() if not ln.startswith(" ")]
+    assert heads == ["operator.stiffness  [N/m]  default 200.0",
+                     "environment.stiffness  [N/m]  default 5.0"]
     assert main(["keys", "eaob.*.R"]) == 0
     heads = [line.split()[0] for line in capsys.readouterr().out.splitlines()
              if not line.startswith(" ")]
@@ -69,7 +71,8 @@ def test_show_prints_a_preset_that_runs_the_same_bit_for_bit(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("setting, hint", [
-    ("stiffness=3", "(did you mean 'environment.stiffness'?)"),
+    ("stiffness=3", "(did you mean 'operator.stiffness', or 'environment.stiffness'?)"),
+    ("bandwith=3", "(did you mean 'operator.bandwidth'?)"),
     ("R=[1e-7,1e-7]", "(did you mean 'eaob.master.R', or 'eaob.slave.R'?)"),
 ])
 def test_a_keys_last_part_gets_a_did_you_mean(tmp_path, capsys, setting, hint):

@@ -71,7 +71,11 @@ def test_every_channel_conforms(name, rng):
     conformance.check_channel(CHANNELS[name](*settings.get(name, ())), packets, 1e-3)
 
 
-AGENTS = {"filtered-step": lambda m: OPERATORS["filtered-step"](np.linspace(1.0, 2.0, m), 2.0),
+#: a hand on a path of three waypoints (m task axes)
+_PATH = np.column_stack(([0.0, 0.5, 2.0], [[0.0], [0.3], [0.1]] * np.ones((3, 1))))
+AGENTS = {"force": lambda m: OPERATORS["force"](np.linspace(1.0, 2.0, m), 2.0),
+          "impedance": lambda m: OPERATORS["impedance"](
+              200.0, 10.0, np.column_stack((_PATH[:, 0], np.repeat(_PATH[:, 1:], m, axis=1)))),
           "spring": lambda m: ENVIRONMENTS["spring"](5.0, np.ones(m)),
           "wall": lambda m: ENVIRONMENTS["wall"](1000.0, np.zeros(m), np.eye(m)[0])}
 
@@ -111,7 +115,7 @@ def test_the_checks_can_fail(rng):
         conformance.check_channel(_Broken(), [SlaveToMaster(np.ones(2))], 1e-3)
 
     class Mutating:
-        kind, params = OPERATORS["filtered-step"].kind, np.array([2.0, 1.0, 1.0])
+        kind, params = OPERATORS["force"].kind, np.array([2.0, 1.0, 1.0])
 
         def force(self, t, z, zdot):
             z += 1.0

@@ -295,6 +295,11 @@ CASES = {
     "zero failed samples": (_set("limits.max_failed_samples=0"), "limits.max_failed_samples"),
     "negative settle tolerance": (_set("limits.settle_tolerance=-1"), "limits.settle_tolerance"),
     "negative damping": (_set("nicosia.damping=-0.05"), "nicosia.damping"),
+    # the impedance operator
+    "unknown operator": (_set("operator.kind=robot"), "operator.kind"),
+    "negative hand stiffness": (_set("operator.stiffness=-1"), "operator.stiffness"),
+    "NaN hand damping": (_set("operator.damping=nan"), "operator.damping"),
+    "short waypoint": (_set("operator.path=[[0.0,1.0]]"), "operator.path"),
     # the channel
     "unknown profile": (_set("channel.profile=interplanetary"), "channel.profile"),
     "negative delay": (_set("channel.delay=-0.01"), "channel.delay = -0.01"),

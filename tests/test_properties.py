@@ -54,6 +54,14 @@ def valid_value(meta):
         return st.text(max_size=20)
     if check in ("int>0", "int>=0"):
         return st.integers(1 if check == "int>0" else 0, 1000)
+    if check == "delay":  # one for both directions, or [forward, backward]
+        return st.one_of(st.floats(0.0, 1.0), st.lists(st.floats(0.0, 1.0), min_size=2,
+                                                       max_size=2))
+    if check == "path":  # waypoints [t, x, y], times increasing
+        times = st.lists(st.floats(0.0, 100.0), max_size=5, unique=True).map(sorted)
+        return times.flatmap(lambda ts: st.tuples(*[
+            st.tuples(st.just(t), st.floats(-3, 3), st.floats(-3, 3)).map(list)
+            for t in ts]).map(list))
     scalar = {"positive": st.floats(1e-6, 1e6), "nonneg": st.floats(0.0, 1e6),
               "probability": st.floats(0.0, 0.999), "gate": st.floats(1e-6, 1.0),
               "psd": st.floats(0.0, 1e3), "pd": st.floats(1e-9, 1e3),
@@ -86,6 +94,13 @@ def invalid_value(meta):
                          st.floats(), st.text(min_size=1, max_size=5))
     if check == "axes":
         return st.one_of(st.just([3]), st.just([0, 0]), st.just([]), st.text(max_size=3))
+    if check == "delay":
+        return st.one_of(st.floats(max_value=-1e-12), st.just([0.1, 0.2, 0.3]), st.just([]),
+                         st.just([0.1, math.nan]), always)
+    if check == "path":
+        return st.one_of(st.just([[0.0, 1.0]]), st.just([[1.0, 0.0, 0.0], [0.5, 0.0, 0.0]]),
+                         st.just([[-1.0, 0.0, 0.0]]), st.just([[0.0, math.nan, 0.0]]),
+                         st.just([1.0, 2.0]), always)
     if length is None:
         return st.one_of(bad_scalar, always)
     n = SIZES[length.rstrip("?")]
@@ -109,6 +124,8 @@ def valid_changes(draw):
         changes.pop(key, None)
     if "limits.settle_window" in changes:  # must fit in the 1 s run
         changes["limits.settle_window"] = draw(st.floats(1e-3, 1.0))
+    if "channel.burst_length" in changes:  # at least one packet
+        changes["channel.burst_length"] = draw(st.floats(1.0, 100.0))
     if "limits.max_samples" in changes:  # must allow its 1001 samples
         changes["limits.max_samples"] = draw(st.integers(1001, 10**9))
     changes["duration"], changes["dt"] = 1.0, 1e-3

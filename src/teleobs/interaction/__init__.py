@@ -11,7 +11,7 @@ from typing import Protocol
 from .._types import Vector
 from .environment import Spring, Wall
 from .forces import agent_force
-from .operator import FilteredStep
+from .operator import FilteredStep, Impedance
 
 
 class Agent(Protocol):
@@ -30,7 +30,8 @@ class Agent(Protocol):
 
 
 #: the registries of `operator.kind` and `environment.kind`
-OPERATORS = {"filtered-step": FilteredStep}
+OPERATORS = {"force": FilteredStep, "impedance": Impedance}
 ENVIRONMENTS = {"spring": Spring, "wall": Wall}
 
-__all__ = ["ENVIRONMENTS", "OPERATORS", "Agent", "FilteredStep", "Spring", "Wall", "agent_force"]
+__all__ = ["ENVIRONMENTS", "OPERATORS", "Agent", "FilteredStep", "Impedance", "Spring", "Wall",
+           "agent_force"]

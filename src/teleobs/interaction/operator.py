@@ -1,7 +1,13 @@
-"""The operator's force: a step through a critically damped second-order filter (4.3.1).
+"""The operator: a force source, or a hand that is an impedance.
 
-``f_h(t) = A (1 − e^{−ωt} (1 + ωt))`` per axis: the step response of ``ω² / (s + ω)²``. The paper
-uses ``A = 2 N``, ``ω = 2 rad/s`` (``4 / (s² + 4s + 4)``). The equation is `forces.agent_force`'s.
+- `FilteredStep` (the paper's, 4.3.1): ``f_h(t) = A (1 − e^{−ωt} (1 + ωt))`` per axis, the step
+  response of ``ω² / (s + ω)²``. The paper uses ``A = 2 N``, ``ω = 2 rad/s``.
+- `Impedance`: a hand of stiffness ``K`` and damping ``B`` holding the end effector on a path
+  ``z_ref(t)`` (piecewise linear through waypoints): ``f_h = K (z_ref − z) + B (ż_ref − ż)``.
+  It reacts to the motion it feels, as a person does; a delayed loop with a force source only
+  may have no stable answer. The hand's own mass is not modelled.
+
+The equations are `forces.agent_force`'s.
 """
 
 from __future__ import annotations
@@ -11,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._types import Vector
-from .forces import FILTERED_STEP, agent_force
+from .forces import FILTERED_STEP, IMPEDANCE, agent_force
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,4 +42,30 @@ class FilteredStep:
         return out
 
 
-__all__ = ["FilteredStep"]
+@dataclass(frozen=True, slots=True)
+class Impedance:
+    """Stiffness ``stiffness`` (N/m), damping ``damping`` (N·s/m) and ``path``: waypoints
+    ``(N, 1 + m)``, each row ``[t (s), z (m)…]``, times increasing."""
+
+    stiffness: float
+    damping: float
+    path: Vector
+
+    kind = IMPEDANCE
+
+    @property
+    def params(self) -> Vector:
+        """``[K, B, N, t₀, z₀…, …]`` (`forces.agent_force`)."""
+        path = np.asarray(self.path, dtype=float)
+        return np.concatenate(([self.stiffness, self.damping, path.shape[0]], path.ravel()))
+
+    def force(self, t: float, z: Vector, zdot: Vector) -> Vector:
+        """``K (z_ref(t) − z) + B (ż_ref(t) − ż)``, N."""
+        m = np.asarray(self.path).shape[1] - 1
+        out = np.empty(m)
+        agent_force(self.kind, self.params, float(t), np.asarray(z, dtype=float),
+                    np.asarray(zdot, dtype=float), out, m)
+        return out
+
+
+__all__ = ["FilteredStep", "Impedance"]

@@ -18,7 +18,7 @@ from typing import Any
 
 from ..channel.network import JITTER_MODELS, LOSS_MODELS, MISSING, ORDERS
 from ..channel.profiles import PROFILES
-from ..interaction import ENVIRONMENTS
+from ..interaction import ENVIRONMENTS, OPERATORS
 from ..model.registry import BACKENDS, ROBOTS, SHIPPED
 from ..observers import DISCRETISATIONS, OBSERVERS
 
@@ -88,10 +88,20 @@ class PlantConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class OperatorConfig:
-    """The operator's force on the master: a step through ω²/(s + ω)²."""
+    """The operator: a force source (the paper's step through ω²/(s + ω)²), or a hand of
+    stiffness and damping tracking a path of the end effector."""
 
-    amplitude: Vec = param((2.0, 2.0), "N", "step height per task axis", "any", "m")
-    bandwidth: float = param(2.0, "rad/s", "filter bandwidth ω", "positive")
+    kind: str = param("force", "-", "force: the paper's filtered step (amplitude, bandwidth); "
+                      "impedance: f_h = K (z_ref − Z_m) + B (ż_ref − Ż_m) along operator.path",
+                      "choice", choices=tuple(OPERATORS))
+    amplitude: Vec = param((2.0, 2.0), "N", "force: step height per task axis", "any", "m")
+    bandwidth: float = param(2.0, "rad/s", "force: filter bandwidth ω", "positive")
+    stiffness: float = param(200.0, "N/m", "impedance: the hand's stiffness K", "nonneg")
+    damping: float = param(10.0, "N·s/m", "impedance: the hand's damping B", "nonneg")
+    path: tuple[tuple[float, ...], ...] = param(
+        (), "s, m", "impedance: waypoints [[t, z…], …] of z_ref (times increasing, linear in "
+        "between, held before the first and after the last); empty: hold the start position",
+        "path")
 
 
 @dataclass(frozen=True, kw_only=True)

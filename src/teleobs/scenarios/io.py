@@ -563,6 +563,22 @@ def check_value(key: str, value: Any, meta: Any, dims: dict[str, int], default: 
         if value > 10**9:
             raise fail("too large")
         return value
+    if check == "path":  # waypoints [t, z_1 … z_m], times increasing
+        if not isinstance(value, list | tuple) or any(not isinstance(r, list | tuple)
+                                                      for r in value):
+            raise fail("expected a list of waypoints [t, z…]")
+        width = dims["m"] + 1
+        rows = []
+        for row in value:
+            if len(row) != width:
+                raise fail(f"expected waypoints of {width} numbers [t, z…] (m = {dims['m']}), "
+                           f"got {len(row)}")
+            rows.append(tuple(_number(v, "any", fail) for v in row))
+        times = [r[0] for r in rows]
+        if any(t < 0 for t in times) or any(b <= a for a, b in zip(times, times[1:],
+                                                                   strict=False)):
+            raise fail("waypoint times must be >= 0 and increasing")
+        return tuple(rows)
     if check == "delay":  # one number for both directions, or [forward, backward]
         pair = list(value) if isinstance(value, list | tuple) else [value, value]
         if len(pair) != 2:

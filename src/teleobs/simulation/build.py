@@ -23,7 +23,6 @@ from .system import TeleopSystem
 MASTER, SLAVE = +1.0, -1.0  # signs of J(q)ᵀ f in (15a) and (15b)
 #: the paper's laws
 MASTER_LAW, SLAVE_LAW = "master-force", "slave-position"
-OPERATOR = "filtered-step"
 
 
 def channel_kind(sc: Scenario) -> str:
@@ -75,8 +74,15 @@ def build_environment(sc: Scenario) -> Agent:
 
 def build_operator(sc: Scenario) -> Agent:
     """The operator's hand (`interaction.OPERATORS`)."""
-    return OPERATORS[OPERATOR](np.array(sc.operator.amplitude, dtype=float),
-                               sc.operator.bandwidth)
+    op = sc.operator
+    if op.kind == "impedance":
+        if op.path:
+            path = np.array(op.path, dtype=float)
+        else:  # hold the end effector where it starts
+            z0 = build_model(sc).instance().forward_kinematics(np.array(sc.robot.q0, float))
+            path = np.concatenate(([0.0], z0))[None, :]
+        return OPERATORS["impedance"](op.stiffness, op.damping, path)
+    return OPERATORS["force"](np.array(op.amplitude, dtype=float), op.bandwidth)
 
 
 def build_sensor(sc: Scenario) -> PositionSensor:
