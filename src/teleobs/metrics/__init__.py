@@ -9,7 +9,9 @@ Per task axis, over the whole run and over its second half (``t ≥ duration / 2
 
 Plus the initial and final ``θ̂`` of each side, the final true and estimated forces, the
 outcome, ``samples`` (per side: ``missing`` and ``rejected`` counts, `Trajectory.sample_status`)
-and ``covariance`` (EAOB: smallest eigenvalue and largest condition number of ``P`` seen).
+and ``covariance`` (EAOB: smallest eigenvalue and largest condition number of ``P`` seen), and
+``energy`` (`energy_audit`: the physical energy with the true forces, which only a simulator
+can compute).
 For a diverged run the scores cover the samples before the divergence; a window with no sample
 scores ``null``.
 """
@@ -38,6 +40,32 @@ def rms(x: np.ndarray) -> list[float | None]:
     return [float(v) for v in np.sqrt(np.mean(x**2, axis=0))]
 
 
+def energy_audit(traj: Trajectory) -> dict[str, Any]:
+    """The energy the true forces put through the teleoperator (J): ``operator_in`` =
+    ``∫ f_h · Ż_m dt`` (into the master from the operator), ``environment_in`` = ``∫ f_e · Ż_s dt``
+    (into the environment from the slave; ``f_e`` is the slave's force on it), and
+    ``teleoperator`` = their difference over time (``final``, ``min``): the energy the master,
+    the slave, their controllers and the channel have absorbed. A passive teleoperator that
+    starts at rest keeps it ≥ 0; a negative minimum means it generated energy.
+
+    Ż by central differences of the recorded Z (second order), the integrals by the trapezoid
+    rule; None for a run of fewer than 3 samples."""
+    if traj.n_steps < 3:
+        return {"operator_in": None, "environment_in": None,
+                "teleoperator": {"final": None, "min": None}}
+    from scipy.integrate import cumulative_trapezoid
+
+    t = traj.t
+    # P = f · Ż per sample, summed over the task axes
+    p_h = np.sum(traj.f_h * np.gradient(traj.z_m, t, axis=0), axis=1)
+    p_e = np.sum(traj.f_e * np.gradient(traj.z_s, t, axis=0), axis=1)
+    e_h = cumulative_trapezoid(p_h, t, initial=0.0)
+    e_e = cumulative_trapezoid(p_e, t, initial=0.0)
+    net = e_h - e_e
+    return {"operator_in": float(e_h[-1]), "environment_in": float(e_e[-1]),
+            "teleoperator": {"final": float(net[-1]), "min": float(net.min())}}
+
+
 def compute_metrics(traj: Trajectory) -> dict[str, Any]:
     """The metrics dictionary written to ``metrics.json`` (module docstring)."""
     second = traj.t >= 0.5 * traj.duration - 1e-12
@@ -63,6 +91,7 @@ def compute_metrics(traj: Trajectory) -> dict[str, Any]:
                       for i, side in enumerate(("master", "slave"))}
     out["covariance"] = traj.covariance
     out["channel"] = traj.channel
+    out["energy"] = energy_audit(traj)
     last = -1 if traj.n_steps else None
     for name in ("theta_m_hat", "theta_s_hat", "f_h", "f_e", "f_h_hat", "f_e_hat", "z_s"):
         out[f"final_{name}"] = (getattr(traj, name)[last].tolist() if last is not None
