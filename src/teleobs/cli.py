@@ -435,8 +435,24 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # before the command started
         print("teleobs: interrupted; nothing was written", file=sys.stderr)
         return 130
+    except ImportError as exc:
+        if not _interrupted(exc):
+            raise
+        print("teleobs: interrupted; nothing was written", file=sys.stderr)
+        return 130
     finally:
         restore()
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """An error raised because an interruption landed inside an import (a C extension's
+    initialisation then fails with ImportError, the KeyboardInterrupt as its cause)."""
+    seen: BaseException | None = exc
+    while seen is not None:
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
 
 
 def _parse_and_dispatch(argv: list[str] | None) -> int:
@@ -457,6 +473,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         print(f"teleobs: {exc}", file=sys.stderr)
         return 130
     except KeyboardInterrupt:
+        print("teleobs: interrupted; nothing was written", file=sys.stderr)
+        return 130
+    except ImportError as exc:  # an optional extra missing is told before; this is a bug
+        if not _interrupted(exc):
+            raise
         print("teleobs: interrupted; nothing was written", file=sys.stderr)
         return 130
     except StdoutError as exc:
