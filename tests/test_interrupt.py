@@ -100,18 +100,20 @@ def test_force_discards_an_interrupted_sweep(tmp_path, capsys):
     assert (out / "runs.csv").exists() and not staging.exists()
 
 
+def _interrupted_import(*_):
+    """What a C extension's import raises when a signal lands in its initialisation."""
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as exc:
+        raise ImportError("initialization failed") from exc
+
+
 def test_an_interruption_inside_an_import_is_an_interruption(monkeypatch, capsys):
     """A signal during a C extension's import surfaces as ImportError caused by the
     KeyboardInterrupt: still exit 130 and one line, not a traceback."""
     import teleobs.cli as cli
 
-    def interrupted_import(args):
-        try:
-            raise KeyboardInterrupt
-        except KeyboardInterrupt as exc:
-            raise ImportError("initialization failed") from exc
-
-    monkeypatch.setattr(cli, "_command", interrupted_import)
+    monkeypatch.setattr(cli, "_command", _interrupted_import)
     assert cli.main(["list"]) == 130
     assert capsys.readouterr().err == "teleobs: interrupted; nothing was written\n"
 
@@ -129,13 +131,7 @@ def test_an_interruption_inside_an_import_while_parsing(monkeypatch, capsys):
     """The same while the arguments are parsed (`--jobs` imports the batch module)."""
     import teleobs.cli as cli
 
-    def interrupted(text):
-        try:
-            raise KeyboardInterrupt
-        except KeyboardInterrupt as exc:
-            raise ImportError("initialization failed") from exc
-
-    monkeypatch.setattr(cli, "_jobs", interrupted)
+    monkeypatch.setattr(cli, "_jobs", _interrupted_import)
     assert cli.main(["sweep", "paper/nominal", "--seeds", "1", "--jobs", "1", "--out",
                      "never-made"]) == 130
     assert capsys.readouterr().err == "teleobs: interrupted; nothing was written\n"
