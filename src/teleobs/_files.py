@@ -34,6 +34,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from . import _signals
+
 #: the file that marks a directory as written by teleobs (JSON: kind, command, version, time)
 MARKER = ".teleobs-run"
 #: what --force may replace (an interrupted sweep's DIR.partial is "sweep-partial")
@@ -329,17 +331,16 @@ class Output:
         self.created = _make_parents(self.real.parent, self.where)
         self.result: Path | None = None
         self._finished = False
+        self.tmp = Path()  # none yet: discard() removes nothing
         try:
-            clean_stale(self.real.parent)
-            self.tmp = Path(tempfile.mkdtemp(prefix=_temporary_prefix(self.real),
-                                             dir=self.real.parent))
-        except OSError as exc:
-            _remove_empty(self.created)
-            raise OutputError(f"{self.where}: cannot write in {str(self.real.parent)!r}: "
-                              f"{why(exc)}") from None
-        try:
-            os.chmod(self.tmp, 0o777 & ~_umask())  # mkdtemp's 0700 is not a normal mode
-            write_marker(self.tmp, kind, command)
+            # made and marked with the signals held: one that arrives meanwhile is raised
+            # when they are released, inside this try, so the directory never leaks
+            with _signals.blocked():
+                clean_stale(self.real.parent)
+                self.tmp = Path(tempfile.mkdtemp(prefix=_temporary_prefix(self.real),
+                                                 dir=self.real.parent))
+                os.chmod(self.tmp, 0o777 & ~_umask())  # mkdtemp's 0700 is not a normal mode
+                write_marker(self.tmp, kind, command)
         except BaseException as exc:
             self.discard()
             if isinstance(exc, OSError):
@@ -461,7 +462,8 @@ class Output:
     def discard(self) -> None:
         """Remove the temporary directory and the (still empty) parents teleobs created."""
         self._finished = True
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        if self.tmp != Path():
+            shutil.rmtree(self.tmp, ignore_errors=True)
         _remove_empty(self.created)
 
     def __enter__(self) -> Output:
