@@ -16,9 +16,12 @@ SHORT = ["--set", "duration=0.05"]
 def test_list_prints_one_line_per_preset(capsys):
     assert main(["list"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert [line.split()[0] for line in lines] == ["panda/payload", "paper/both", "paper/noise",
-                                                   "paper/nominal", "paper/params",
-                                                   "ur5/contact"]
+    delay = [f"delay/{c}" for c in ("geo-none", "geo-tdpa", "geo-wave", "intercontinental-none",
+                                    "intercontinental-tdpa", "intercontinental-wave",
+                                    "rs2009-max-tdpa")]
+    assert [line.split()[0] for line in lines] == [*delay, "panda/payload", "paper/both",
+                                                   "paper/noise", "paper/nominal",
+                                                   "paper/params", "ur5/contact"]
 
 
 def test_the_summary_shows_no_theta_estimate_for_nicosia(tmp_path, capsys):

@@ -313,6 +313,11 @@ CASES = {
     "negative buffer": (_set("channel.buffer=-1"), "channel.buffer"),
     "unknown missing policy": (_set("channel.missing=repeat"), "channel.missing"),
     "unknown method": (_set("channel.method=smith"), "channel.method"),
+    "zero wave impedance": (_set("channel.wave_impedance=[0.0,1.0]"), "channel.wave_impedance"),
+    "one wave impedance for two joints": (_set("channel.wave_impedance=[1.0]"),
+                                          "channel.wave_impedance"),
+    "negative damper limit": (_set("channel.max_damping=-1"), "channel.max_damping"),
+    "NaN oscillation limit": (_set("limits.oscillation=nan"), "limits.oscillation"),
     # URDF robots
     "urdf: prismatic joint": (_urdf(chain_urdf(["revolute", "prismatic"])),
                               "robot.urdf = '", "joint 'j1' is prismatic; only revolute"),

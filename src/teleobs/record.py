@@ -40,6 +40,14 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
     "tau_s": ("N·m", "n", "slave torque held over [t, t + dt)"),
     "sample_status": ("-", "2", "how the [master, slave] observer used its sample: 0 used, "
                       "1 missing (predict only), 2 rejected by the innovation gate"),
+    "e_channel": ("J", "1", "channel energy Σ dt (P_master + P_slave) on the signals that cross "
+                  "the channel (channel.coupling; >= 0: passive)"),
+    "e_observed": ("J", "2", "observed energy Ê_remote − E_out at the [master, slave] port "
+                   "(TDPA's passivity observers; every method keeps the books)"),
+    "packet_age": ("s", "2", "age of the newest packet delivered [forward, backward] (t − its "
+                   "send time; 0 on the ideal channel)"),
+    "pc_active": ("-", "2", "TDPA's passivity controller at the [master, slave] port: 0 idle, "
+                  "1 acted, 2 saturated"),
 }
 NAMES = tuple(SIGNALS)
 #: a signal's position in `SIGNALS` (the compiled loop's constants)
@@ -81,10 +89,12 @@ class Layout:
         return self._slices[name]
 
     def split(self, rec: np.ndarray) -> dict[str, np.ndarray]:
-        """The named signals of the rows ``rec`` (steps, width): time ``(steps,)``, the others
-        ``(steps, width)`` (copies)."""
+        """The named signals of the rows ``rec`` (steps, width): those of width kind ``"1"``
+        (time, the channel energy) ``(steps,)``, the others ``(steps, width)`` (copies)."""
         out = {name: rec[:, self.columns(name)].copy() for name in NAMES}
-        out["t"] = out["t"][:, 0]
+        for name, (_, kind, _) in SIGNALS.items():
+            if kind == "1":
+                out[name] = out[name][:, 0]
         return out
 
 

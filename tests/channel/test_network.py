@@ -198,11 +198,11 @@ def test_gilbert_elliott_loss_must_fit_its_bursts():
 
 def test_engines_and_metrics(tmp_path, capsys):
     sc = load_scenario("paper/nominal", {"duration": 0.2, "channel.profile": "continental"})
-    assert choose(sc, "auto").name == "reference"
-    with pytest.raises(Exception, match="network channel has no kernel"):
-        choose(sc, "fast")
+    assert choose(sc, "auto").name == "fast"
     assert CHANNELS["network"] is NetworkChannel
     traj = simulate(sc)
+    # the compiled engine runs the network's schedule: the same packets, the same summary
+    assert simulate(sc, engine="reference").channel == traj.channel
     m = compute_metrics(traj)
     for direction in ("forward", "backward"):
         c = m["channel"][direction]
@@ -215,4 +215,4 @@ def test_engines_and_metrics(tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["run", "paper/nominal", "--set", "duration=0.1", "--set",
                  "channel.profile=lan", "--out", str(out)]) == 0
-    assert "teleobs: engine reference" in capsys.readouterr().err
+    assert "teleobs: engine fast" in capsys.readouterr().err

@@ -24,8 +24,12 @@ from teleobs.scenarios import io as scenario_io
 PAPER = ["paper/both", "paper/noise", "paper/nominal", "paper/params"]
 
 
-def test_presets_are_the_four_paper_cases_and_two_robots():
-    assert preset_ids() == sorted(PAPER + ["panda/payload", "ur5/contact"])
+DELAY = [f"delay/{p}-{m}" for p in ("intercontinental", "geo") for m in ("none", "wave", "tdpa")]
+
+
+def test_presets_are_the_four_paper_cases_two_robots_and_the_delay_cases():
+    assert preset_ids() == sorted(PAPER + ["panda/payload", "ur5/contact", *DELAY,
+                                           "delay/rs2009-max-tdpa"])
 
 
 @pytest.mark.parametrize("pid", preset_ids())

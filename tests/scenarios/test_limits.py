@@ -33,13 +33,16 @@ def test_the_record_width_is_the_real_records(pid, changes, engine):
                                      {"sensor.noise_variance": 1e-5, "sensor.dropout": 0.1}])
 def test_the_compiled_engine_is_counted_with_its_draws(changes):
     """The compiled loop's peak: its record and the trajectory's copy; its noise and fault
-    draws are freed before the copy is made, and are smaller than the record."""
+    draws, the network's schedule and the packets it keeps are freed before the copy is made,
+    and are smaller than the record."""
+    from teleobs.channel.coupling import backward_width, forward_width
     from teleobs.simulation.engines import ENGINES, n_steps
 
     sc = load_scenario("paper/nominal", {**SHORT, **changes})
-    _, draws, layout = ENGINES["fast"].params(sc)
+    _, draws, net, _, layout = ENGINES["fast"].params(sc)
     steps = n_steps(sc)
-    per_sample = sum(a.size for a in draws if a.shape[0] == steps) / steps
+    per_sample = (sum(a.size for a in (*draws, *net) if a.shape[-1] == steps or
+                      a.shape[0] == steps) / steps + forward_width(2) + backward_width(2, 2))
     est = estimate_run(sc)
     assert est.record_width == layout.width
     assert est.floats == 2 * est.record_width > est.record_width + per_sample
@@ -68,7 +71,7 @@ def test_a_run_of_1e5_s_is_refused_before_it_starts_with_the_memory_it_needs(tmp
     assert match, err
     need = estimate_run(load_scenario("paper/nominal", {"duration": 100.0})).floats * 8 * 1e8
     assert abs(float(match[1]) * 1e9 - need) < 1e9  # the estimate's figure, in GB
-    assert 3.0 < float(match[2]) < 4.0
+    assert 3.5 < float(match[2]) < 4.5
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
@@ -84,7 +87,7 @@ def test_a_run_needing_more_memory_than_the_machine_has_is_refused(monkeypatch):
     monkeypatch.setattr(scenario_io, "_physical_memory", lambda: 8e9)
     changes = {"duration": 2e4, "limits.max_samples": 10**9}
     with pytest.raises(ScenarioError, match=r"^duration = 20000: 2e\+07 samples .* need about "
-                                            r"14 GB of memory, more than this machine's 8 GB$"):
+                                            r"16 GB of memory, more than this machine's 8 GB$"):
         load_scenario("paper/nominal", changes)
     monkeypatch.setattr(scenario_io, "_physical_memory", lambda: 64e9)
     assert load_scenario("paper/nominal", changes).duration == 2e4

@@ -30,6 +30,8 @@ def worst_error(traj, reference: dict, every: int = 1) -> tuple[float, str]:
     and the signal's name; inf if the shapes differ."""
     worst, which = 0.0, ""
     for name in NAMES:
+        if name not in reference:
+            continue
         a, b = getattr(traj, name)[::every], reference[name]
         if a.shape != b.shape:
             return np.inf, name
@@ -54,7 +56,8 @@ def test_golden_outputs_are_reproduced(path, engine):
     """Saved from the commit before the redesign (tests/data/make_golden.py, the reference
     engine then): same status, same length, every signal within 1e-9 of its scale."""
     with np.load(path) as data:
-        golden = {name: data[name] for name in NAMES}
+        # signals added since (the channel's books) are not in the golden files
+        golden = {name: data[name] for name in NAMES if name in data}
         meta = json.loads(str(data["meta"]))
     sc = load_scenario(meta["preset"], {"observer": meta["observer"]})
     traj = simulate(sc, engine=engine)

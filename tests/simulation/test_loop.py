@@ -72,9 +72,8 @@ def test_record_layout_and_units():
     n = int(round(sc.duration / sc.dt)) + 1
     assert tr.n_steps == n
     np.testing.assert_allclose(tr.t, np.arange(n) * sc.dt)
-    for name in SIGNALS:
-        if name != "t":
-            assert getattr(tr, name).shape == (n, 2), name
+    for name, (_, kind, _) in SIGNALS.items():
+        assert getattr(tr, name).shape == ((n,) if kind == "1" else (n, 2)), name
     # recorded true force is the environment's law at the recorded slave position
     np.testing.assert_allclose(tr.f_e, 5.0 * (tr.z_s - 1.0), rtol=1e-12)
     np.testing.assert_allclose(tr.f_h[:, 0], 2.0 * (1 - np.exp(-2 * tr.t) * (1 + 2 * tr.t)))

@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import numpy as np
+
 from .._types import Vector
 
 
@@ -26,9 +28,11 @@ class MasterToSlave:
 
 @dataclass(frozen=True, slots=True)
 class SlaveToMaster:
-    """The slave's estimated environment force ``f_e`` (N), (m,)."""
+    """The slave's estimated environment force ``f_e`` (N), (m,); with a coupling method
+    (`coupling`), the torque ``effort`` (N·m, (n,)) the master displays instead."""
 
     f_e: Vector
+    effort: Vector | None = None
 
 
 class Channel(Protocol):
@@ -42,6 +46,15 @@ class Channel(Protocol):
         """Send ``packet`` at ``t``; return the new state and what arrives at ``t``."""
         ...
 
+    def age(self, state: Any, t: float) -> float:
+        """The age at ``t`` of the newest packet delivered (s)."""
+        ...
+
+    def schedule(self, n_steps: int) -> tuple[Any, Any, Any]:
+        """Per sample, which packet `step` delivers (−1 none, −2 zeros) and its age; the
+        final state."""
+        ...
+
 
 class IdealChannel:
     """Delivers every packet unchanged within the same sample (stateless)."""
@@ -52,6 +65,14 @@ class IdealChannel:
     def step(self, state: None, t: float, packet: Any) -> tuple[None, Any]:
         """Deliver ``packet`` now."""
         return None, packet
+
+    def age(self, state: None, t: float) -> float:
+        """Every packet is delivered as it is sent: age 0."""
+        return 0.0
+
+    def schedule(self, n_steps: int) -> tuple[Any, Any, None]:
+        """Each sample's own packet, at age 0 (`network.NetworkChannel.schedule`)."""
+        return np.arange(n_steps, dtype=np.int64), np.zeros(n_steps), None
 
 
 from .network import NetworkChannel  # noqa: E402  (after the protocol it implements)

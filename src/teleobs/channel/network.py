@@ -86,7 +86,9 @@ class LinkState:
 
 
 def zero_like(packet: Any) -> Any:
-    """The packet with every array field set to zeros (the ``zero`` missing policy)."""
+    """The packet (an array, or a dataclass of arrays) set to zeros (the ``zero`` policy)."""
+    if isinstance(packet, np.ndarray):
+        return np.zeros_like(packet)
     return dataclasses.replace(packet, **{f.name: np.zeros_like(getattr(packet, f.name))
                                           for f in dataclasses.fields(packet)})
 
@@ -165,17 +167,42 @@ class NetworkChannel:
             return st, zero_like(packet)
         return st, delivered
 
-    def log(self, st: LinkState) -> dict[str, np.ndarray]:
-        """The packet log (one entry per packet: ``seq``, ``t_send``, ``t_arrive`` (NaN: lost or
-        late), ``lost``, ``late``, ``reordered``) and ``age`` per sample."""
-        return {"seq": np.arange(st.sent), "t_send": np.array(st.t_send),
-                "t_arrive": np.array(st.t_arrive), "lost": np.array(st.lost, dtype=bool),
-                "late": np.array(st.late, dtype=bool),
-                "reordered": np.array(st.reordered, dtype=bool), "age": np.array(st.age)}
+    def age(self, st: LinkState, t: float) -> float:
+        """The age at ``t`` of the newest packet delivered (s); before the first, ``t`` (the
+        values held at the start count as sent at 0)."""
+        return t if st.newest < 0 else t - st.newest_sent
 
-    def summary(self, st: LinkState) -> dict[str, Any]:
-        """Counts and ages of a run, for ``metrics.json``'s ``channel`` section."""
-        log = self.log(st)
+    def schedule(self, n_steps: int) -> tuple[np.ndarray, np.ndarray, LinkState]:
+        """What `step` delivers at each of ``n_steps`` samples, whatever the packets hold (the
+        network's draws do not depend on them): ``deliver`` (n_steps,) int64, the sequence
+        number (= sample) of the packet delivered, −1 none (hold) or −2 zeros; ``age`` (n_steps,)
+        (`age`); and the final state (for `summary`). The compiled engine runs on it."""
+        st = self.init()
+        deliver = np.empty(n_steps, dtype=np.int64)
+        age = np.empty(n_steps)
+        for k in range(n_steps):
+            t = k * self.dt
+            st, got = self.step(st, t, np.array([k + 1.0]))
+            # a zero-filled packet carries sequence 0: −2
+            deliver[k] = -1 if got is None else (-2 if got[0] == 0.0 else int(got[0]) - 1)
+            age[k] = self.age(st, t)
+        return deliver, age, st
+
+    def log(self, st: LinkState, upto: int | None = None) -> dict[str, np.ndarray]:
+        """The packet log (one entry per packet: ``seq``, ``t_send``, ``t_arrive`` (NaN: lost or
+        late), ``lost``, ``late``, ``reordered``) and ``age`` per sample; with ``upto``, of the
+        first ``upto`` samples only (one found stale after them still counts as reordered)."""
+        k = st.sent if upto is None else min(int(upto), st.sent)
+        log = {"seq": np.arange(k), "t_send": np.array(st.t_send[:k]),
+               "t_arrive": np.array(st.t_arrive[:k]), "lost": np.array(st.lost[:k], dtype=bool),
+               "late": np.array(st.late[:k], dtype=bool),
+               "reordered": np.array(st.reordered[:k], dtype=bool), "age": np.array(st.age[:k])}
+        return log
+
+    def summary(self, st: LinkState, upto: int | None = None) -> dict[str, Any]:
+        """Counts and ages of a run (of its first ``upto`` samples), for ``metrics.json``'s
+        ``channel`` section."""
+        log = self.log(st, upto)
         arrived = np.isfinite(log["t_arrive"])
         delay = log["t_arrive"][arrived] - log["t_send"][arrived]
         age = log["age"][np.isfinite(log["age"])]
@@ -186,7 +213,7 @@ class NetworkChannel:
             return {"mean": float(x.mean()), "p99": float(np.percentile(x, 99)),
                     "max": float(x.max())}
 
-        return {"sent": int(st.sent), "lost": int(log["lost"].sum()),
+        return {"sent": int(log["seq"].size), "lost": int(log["lost"].sum()),
                 "late": int(log["late"].sum()), "reordered": int(log["reordered"].sum()),
                 "delay_s": stats(delay), "age_s": stats(age)}
 

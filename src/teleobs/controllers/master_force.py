@@ -54,16 +54,24 @@ def master_work(n, m):
 
 
 @njit(inline="always")
-def master_torque(model, q, v, f_h, f_e, theta, integral, K_mc, K_mic, K_md, K_mp, dt, q_ref,
-                  work, tau, n, m):
+def master_torque(model, q, v, f_h, f_e, effort, joint, theta, integral, K_mc, K_mic, K_md, K_mp,
+                  dt, q_ref, work, tau, n, m):
     """(11), (13): ``T_m`` into ``tau``, the integral of (13b) updated in place; ``n``
-    joints, ``m`` task axes."""
+    joints, ``m`` task axes. With ``joint`` true the slave's side arrives as a joint torque
+    ``effort`` (n,) (a coupling method, `channel.coupling`) and ``Jᵀ f̂_e`` of (13b) is that
+    torque; else as ``f_e`` (m,), the paper's."""
     J, d, err, u, w, a_m = work
     jacobian(model, q, J)
-    for c in range(m):
-        d[c] = f_h[c] - f_e[c]
-    # err = Jᵀ (f̂_h − f̂_e)
-    mtv(J, d, err, m, n)
+    if joint:
+        # err = Jᵀ f̂_h − F_m
+        mtv(J, f_h, err, m, n)
+        for i in range(n):
+            err[i] = err[i] - effort[i]
+    else:
+        for c in range(m):
+            d[c] = f_h[c] - f_e[c]
+        # err = Jᵀ (f̂_h − f̂_e)
+        mtv(J, d, err, m, n)
     for i in range(n):
         integral[i] = integral[i] + dt * err[i]
     # q_f = K_mc err + K_mic ∫ err, kept in u
@@ -105,14 +113,16 @@ class MasterForceController:
     def step(self, state: MasterState, t: float, est: ForceEstimate,
              packet: SlaveToMaster) -> tuple[MasterState, Vector]:
         """The torque ``T_m`` to hold over ``[t, t + dt)``, from the master's estimate and the
-        slave's last delivered ``f̂_e``."""
+        slave's last delivered ``f̂_e`` (or, with a coupling method, the torque ``effort``)."""
         g, model = self.gains, self.model
         integral = state.integral.copy()
         tau = np.empty(model.nq)
+        joint = packet.effort is not None
+        effort = packet.effort if joint else np.zeros(model.nq)
         self._torque(model.params, est.q, est.v, est.f, np.ascontiguousarray(packet.f_e),
-                     est.theta, integral, g.K_mc, g.K_mic, g.K_md, g.K_mp, float(self.dt),
-                     self.q_ref, master_work(model.nq, model.n_task), tau, model.nq,
-                     model.n_task)
+                     np.ascontiguousarray(effort), joint, est.theta, integral, g.K_mc, g.K_mic,
+                     g.K_md, g.K_mp, float(self.dt), self.q_ref,
+                     master_work(model.nq, model.n_task), tau, model.nq, model.n_task)
         return MasterState(integral), tau
 
 

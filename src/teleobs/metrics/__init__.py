@@ -66,6 +66,41 @@ def energy_audit(traj: Trajectory) -> dict[str, Any]:
             "teleoperator": {"final": float(net[-1]), "min": float(net.min())}}
 
 
+def channel_metrics(traj: Trajectory) -> dict[str, Any] | None:
+    """``metrics.json``'s ``channel`` section: per direction the packet counts and ages
+    (`channel.network.NetworkChannel.summary`), and the channel's books on the signals that
+    cross it (`channel.coupling`): ``energy_min`` and ``energy_final`` of ``e_channel`` (J), the
+    observed energies' minima per port (J) and, per port, the share of samples the passivity
+    controller acted and the samples it was saturated. None on the ideal channel without a
+    coupling method (the paper's) — and when nothing was recorded."""
+    if traj.n_steps == 0:
+        return traj.channel
+    pc = traj.pc_active
+    books = {
+        "energy_min": float(traj.e_channel.min()),
+        "energy_final": float(traj.e_channel[-1]),
+        "observed_min": {side: float(traj.e_observed[:, i].min())
+                         for i, side in enumerate(("master", "slave"))},
+        "pc_acted": {side: float(np.mean(pc[:, i] > 0)) for i, side in
+                     enumerate(("master", "slave"))},
+        "pc_saturated": {side: int(np.sum(pc[:, i] == 2)) for i, side in
+                         enumerate(("master", "slave"))},
+    }
+    method = _method(traj)
+    if traj.channel is None and method == "none":
+        return None
+    return {"method": method, **(traj.channel or {}), **books}
+
+
+def _method(traj: Trajectory) -> str:
+    import tomllib
+
+    try:
+        return str(tomllib.loads(traj.scenario_toml).get("channel", {}).get("method", "none"))
+    except (tomllib.TOMLDecodeError, AttributeError, TypeError):
+        return "none"
+
+
 def compute_metrics(traj: Trajectory) -> dict[str, Any]:
     """The metrics dictionary written to ``metrics.json`` (module docstring)."""
     second = traj.t >= 0.5 * traj.duration - 1e-12
@@ -90,7 +125,7 @@ def compute_metrics(traj: Trajectory) -> dict[str, Any]:
                              "rejected": int(np.sum(status[:, i] == 2))}
                       for i, side in enumerate(("master", "slave"))}
     out["covariance"] = traj.covariance
-    out["channel"] = traj.channel
+    out["channel"] = channel_metrics(traj)
     out["energy"] = energy_audit(traj)
     last = -1 if traj.n_steps else None
     for name in ("theta_m_hat", "theta_s_hat", "f_h", "f_e", "f_h_hat", "f_e_hat", "z_s"):

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..channel.coupling import METHODS
 from ..channel.network import JITTER_MODELS, LOSS_MODELS, MISSING, ORDERS
 from ..channel.profiles import PROFILES
 from ..interaction import ENVIRONMENTS, OPERATORS
@@ -264,9 +265,16 @@ class ChannelConfig:
                           "send time + buffer, later ones count as lost (0: no buffer)",
                           "nonneg")
     missing: str = param("hold", "-", "a period without a new packet: hold the last one, or "
-                         "zero (zero-fill)", "choice", choices=MISSING)
-    method: str = param("none", "-", "coupling over the channel: none (the paper's signals "
-                        "as they are)", "choice", choices=("none",))
+                         "zero (zero-fill; the default with method = wave)", "choice",
+                         choices=MISSING)
+    method: str = param("none", "-", "coupling over the channel: none (the paper's signals as "
+                        "they are), wave (wave variables), tdpa (time-domain passivity); "
+                        "README, Delay", "choice", choices=tuple(METHODS))
+    wave_impedance: Vec = param((), "N·m·s/rad", "wave: the wave impedance b per joint (empty: "
+                                "1 on every joint)", "positive", "n?")
+    max_damping: float = param(0.0, "N·m·s/rad", "tdpa: most damping its passivity controllers "
+                               "may add (master α <= it, slave β <= 1/it; a saturated sample is "
+                               "counted); 0: no limit", "nonneg")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -288,9 +296,13 @@ class LimitsConfig:
     settle_tolerance: float = param(0.03, "-", "a completed run is 'unsettled' when the mean "
                                     "of f_h − f̂_e over the final window exceeds this fraction "
                                     "of max |f_h| on an axis", "positive")
+    oscillation: float = param(0.01, "-", "a completed run over a network channel (or with a "
+                               "coupling method) still oscillates, and is 'unsettled', when the "
+                               "RMS of the slave's joint speed over the final window exceeds "
+                               "this fraction of its peak", "positive")
     max_samples: int = param(5_000_000, "-", "most samples (duration / dt + 1) a run may "
-                             "have, checked before it starts; the paper's arm needs 688 bytes "
-                             "of memory a sample (5e6: about 3.6 GB)", "int>0")
+                             "have, checked before it starts; the paper's arm needs 800 bytes "
+                             "of memory a sample (5e6: about 4 GB)", "int>0")
 
 
 @dataclass(frozen=True, kw_only=True)

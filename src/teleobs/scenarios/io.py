@@ -180,6 +180,9 @@ def _apply_profile(data: dict[str, Any]) -> None:
     if profile is not None:
         for key, value in profile[1].items():
             channel.setdefault(key, value)
+    # waves zero-fill by default: holding a wave is not passive (README, Delay)
+    if channel.get("method") == "wave":
+        channel.setdefault("missing", "zero")
 
 
 def profile_values(profile: str) -> dict[str, Any]:

@@ -10,6 +10,7 @@ import numpy as np
 
 from .._types import as_matrix
 from ..channel import CHANNELS, Channel
+from ..channel.coupling import METHODS
 from ..channel.network import Link
 from ..controllers import CONTROLLERS, MasterGains, SlaveGains
 from ..interaction import ENVIRONMENTS, OPERATORS, Agent
@@ -18,7 +19,7 @@ from ..model.registry import ROBOTS
 from ..observers import OBSERVERS, ForceObserver, gate_threshold
 from ..plant import PositionSensor, RobotPlant
 from ..scenarios import Scenario
-from .system import TeleopSystem
+from .system import Coupling, TeleopSystem
 
 MASTER, SLAVE = +1.0, -1.0  # signs of J(q)ᵀ f in (15a) and (15b)
 #: the paper's laws
@@ -48,6 +49,13 @@ def build_channels(sc: Scenario) -> tuple[Channel, Channel]:
     forward, backward = links(sc)
     return (CHANNELS[kind](forward, sc.dt, sc.seed, "forward"),
             CHANNELS[kind](backward, sc.dt, sc.seed, "backward"))
+
+
+def build_coupling(sc: Scenario, n: int) -> Coupling:
+    """The coupling method over the channel (`channel.coupling`) for an arm of ``n`` joints."""
+    ch = sc.channel
+    b = np.array(ch.wave_impedance, dtype=float) if ch.wave_impedance else np.ones(n)
+    return Coupling(METHODS[ch.method], b, float(ch.max_damping))
 
 
 def build_model(sc: Scenario) -> ManipulatorModel:
@@ -128,8 +136,9 @@ def build(sc: Scenario) -> TeleopSystem:
         dt=sc.dt,
         q0=np.array(sc.robot.q0, dtype=float),
         v0=np.array(sc.robot.v0, dtype=float),
+        coupling=build_coupling(sc, model.nq),
     )
 
 
-__all__ = ["as_matrix", "build", "build_environment", "build_model", "build_observer",
-           "build_operator", "build_sensor", "gate_threshold", "true_theta"]
+__all__ = ["as_matrix", "build", "build_coupling", "build_environment", "build_model",
+           "build_observer", "build_operator", "build_sensor", "gate_threshold", "true_theta"]

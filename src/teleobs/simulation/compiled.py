@@ -16,10 +16,20 @@ from collections import namedtuple
 import numpy as np
 
 from .._jit import njit
-from .._linalg import all_finite
+from .._linalg import all_finite, mtv
+from ..channel.coupling import (
+    N_STATE,
+    NONE,
+    WAVE,
+    channel_energy,
+    master_effort,
+    master_packet,
+    observed,
+    slave_port,
+)
 from ..controllers.master_force import master_torque, master_work
 from ..controllers.slave_position import slave_torque, slave_work
-from ..model.planar2r_kernels import N_TASK, N_THETA, NQ, force_accel
+from ..model.planar2r_kernels import N_TASK, N_THETA, NQ, force_accel, jacobian
 from ..observers.eaob_kernels import eaob_step, eaob_work
 from ..observers.ekf_kernels import covariance_ok, track_eigenvalues
 from ..observers.nicosia import nicosia_estimate, nicosia_step, nicosia_work
@@ -51,7 +61,12 @@ Params = namedtuple("Params", [
     "plant_substeps", "sensor", "faulty", "observer", "disc", "obs_substeps", "theta0",
     "Q", "R_d", "R_inv", "P0", "f0", "gate", "K1", "K2", "sing_threshold", "damping",
     "K_mc", "K_mic", "K_md", "K_mp", "K_sd", "K_sp", "q_ref", "limits", "positive_theta",
+    "method", "b", "max_damping", "rx_f0", "rx_b0",
 ])
+#: the network's schedule (`channel.network.NetworkChannel.schedule`), per direction
+#: ``[forward, backward]``: ``deliver`` (2, steps) int64 (the sample whose packet is delivered,
+#: −1 none, −2 zeros) and ``age`` (2, steps) s
+Net = namedtuple("Net", ["deliver", "age"])
 #: the random numbers of a run: ``noise`` (steps, 2, n) standard normals, ``faults``
 #: (steps, 2, n + 1) uniforms, drawn in the reference engine's order
 Draws = namedtuple("Draws", ["noise", "faults"])
@@ -63,6 +78,8 @@ _FH, _FE, _FHH, _FEH = INDEX["f_h"], INDEX["f_e"], INDEX["f_h_hat"], INDEX["f_e_
 _THM, _THS, _TAUM, _TAUS = (INDEX["theta_m_hat"], INDEX["theta_s_hat"], INDEX["tau_m"],
                             INDEX["tau_s"])
 _STATUS = INDEX["sample_status"]
+_ECH, _EOBS, _AGE, _PC = (INDEX["e_channel"], INDEX["e_observed"], INDEX["packet_age"],
+                          INDEX["pc_active"])
 
 
 @njit(inline="always")
@@ -72,8 +89,18 @@ def _put(row, off, i, value):
         row[off[i] + c] = value[c]
 
 
+@njit(inline="always")
+def _deliver(which, sent, rx):
+    """The held packet ``rx`` ← what the schedule delivers: packet ``which`` of ``sent``,
+    zeros (−2) or nothing new (−1)."""
+    if which >= 0:
+        rx[:] = sent[which]
+    elif which == -2:
+        rx[:] = 0.0
+
+
 @njit(nogil=True)
-def run(rec, ctrl, n_steps, pr, draws, cov):
+def run(rec, ctrl, n_steps, pr, draws, net, cov):
     """The loop of `system.step`, ``n_steps`` times, into ``rec`` (n_steps, layout width);
     returns ``(k, code, side, value)``.
 
@@ -83,7 +110,7 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
     good rows; ``code`` `OK` (completed) or a code of `health` for ``side`` (0 master, 1 slave)
     with ``value`` the offending value. ``cov`` (2, 2) receives, per side, the smallest
     eigenvalue of the EAOB's ``P`` and the largest condition number seen (every `EIG_EVERY`
-    samples). ``pr``: `Params`; ``draws``: `Draws`.
+    samples). ``pr``: `Params`; ``draws``: `Draws`; ``net``: `Net`.
     """
     # the closed-form arm's sizes as constants: the kernels' loops get known trip counts
     n, m, p = NQ, N_TASK, N_THETA
@@ -122,6 +149,15 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
     mwork, swork, pwork = master_work(n, m), slave_work(n, m), plant_work(n, m)
     z, zdot, J, f = np.empty(m), np.empty(m), np.empty((m, n)), np.empty(m)
     L = np.zeros((nx, nx))
+    # the coupling (`channel.coupling`): the packets sent and held, the ports' books
+    wf, wb = pr.rx_f0.size, pr.rx_b0.size
+    sent_f, sent_b = np.empty((n_steps, wf)), np.empty((n_steps, wb))
+    rx_f, rx_b = pr.rx_f0.copy(), pr.rx_b0.copy()
+    st = np.zeros((2, N_STATE))
+    ref = pr.q0.copy() if pr.method == WAVE else np.zeros(n)
+    effort, tau_rx, tau_s = np.empty(n), np.empty(n), np.empty(n)
+    q_d, v_d, a_d = np.empty(n), np.empty(n), np.empty(n)
+    pc = np.zeros(2)
     t_obs = 0.0
     for k in range(n_steps):
         ctrl[1] = k
@@ -154,11 +190,29 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
                                  pr.sing_threshold, pr.damping, nwork, ef[s], ea[s], n, m)
                 eq[s], ev[s], eth[s] = NX[s, :n], NX[s, n:], pr.theta0
         t_obs = t
-        # 3 communicate: the ideal channel delivers the estimates as they are
+        # 3 communicate (`channel.coupling`, its order in a sample)
+        if pr.method != NONE:
+            for i in range(n):
+                tau_rx[i] = rx_b[m + i]
+            pc[0] = master_effort(pr.method, pr.b, dt, pr.max_damping, ev[0], tau_rx, rx_b,
+                                  st[0], effort, n, m)
+        master_packet(pr.method, pr.b, eq[0], ev[0], ea[0], rx_b, st[0], sent_f[k], n)
+        _deliver(net.deliver[0, k], sent_f, rx_f)
+        jacobian(geo, eq[1], J)
+        mtv(J, ef[1], tau_s, m, n)
+        pc[1] = slave_port(pr.method, pr.b, dt, pr.max_damping, rx_f, tau_s, ef[1], st[1], ref,
+                           q_d, v_d, a_d, sent_b[k], n, m)
+        _deliver(net.deliver[1, k], sent_b, rx_b)
+        if pr.method == NONE:
+            jacobian(geo, eq[0], J)
+            mtv(J, rx_b[:m], tau_rx, m, n)
+            pc[0] = master_effort(pr.method, pr.b, dt, pr.max_damping, ev[0], tau_rx, rx_b,
+                                  st[0], effort, n, m)
         # 4 control
-        master_torque(geo, eq[0], ev[0], ef[0], ef[1], eth[0], integral, pr.K_mc, pr.K_mic,
-                      pr.K_md, pr.K_mp, dt, pr.q_ref, mwork, tau[0], n, m)
-        slave_torque(geo, eq[1], ev[1], ef[1], eth[1], eq[0], ev[0], ea[0], pr.K_sd, pr.K_sp,
+        master_torque(geo, eq[0], ev[0], ef[0], rx_b[:m], effort, pr.method != NONE, eth[0],
+                      integral, pr.K_mc, pr.K_mic, pr.K_md, pr.K_mp, dt, pr.q_ref, mwork, tau[0],
+                      n, m)
+        slave_torque(geo, eq[1], ev[1], ef[1], eth[1], q_d, v_d, a_d, pr.K_sd, pr.K_sp,
                      swork, tau[1], n, m)
         # 6 record (before 5 moves the arms on)
         row = rec[k]
@@ -185,6 +239,10 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
         _put(row, off, _TAUM, tau[0])
         _put(row, off, _TAUS, tau[1])
         _put(row, off, _STATUS, used)
+        row[off[_ECH]] = channel_energy(st[0], st[1])
+        row[off[_EOBS]], row[off[_EOBS] + 1] = observed(st[0]), observed(st[1])
+        row[off[_AGE]], row[off[_AGE] + 1] = net.age[0, k], net.age[1, k]
+        _put(row, off, _PC, pc)
         # health (`health`)
         code, side, value = row_health(row, off, lim[0], lim[1], pr.positive_theta)
         if code != OK:
@@ -205,4 +263,4 @@ def run(rec, ctrl, n_steps, pr, draws, cov):
     return n_steps, OK, 0, 0.0
 
 
-__all__ = ["EAOB", "NICOSIA", "OBSERVERS", "STOP_EVERY", "Draws", "Params", "run"]
+__all__ = ["EAOB", "NICOSIA", "OBSERVERS", "STOP_EVERY", "Draws", "Net", "Params", "run"]

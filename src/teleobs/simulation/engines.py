@@ -25,11 +25,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from .._jit import NUMBA_ERROR
+from ..channel.coupling import initial_packets
 from ..model.planar2r_kernels import NQ
 from ..record import Layout
 from ..scenarios import Scenario
 from ..scenarios.io import n_samples
-from .build import build, channel_kind
+from .build import build
 from .health import (
     DIV_COVARIANCE,
     DIV_INNOVATION,
@@ -211,15 +212,13 @@ class CompiledEngine:
 
         if sc.observer not in OBSERVERS:
             return f"observer {sc.observer!r} has no kernel in the compiled loop"
-        if channel_kind(sc) != "ideal":
-            return (f"channel.profile = {sc.channel.profile!r}: a network channel has no kernel "
-                    "in the compiled loop (the reference engine runs it)")
         return None
 
-    def params(self, sc: Scenario) -> tuple[Any, Any, Layout]:
-        """The compiled loop's `compiled.Params` and `compiled.Draws` for ``sc``, read from the
-        components `build` makes of it (so that the scenario is read in one place)."""
-        from .compiled import LAYOUT, OBSERVERS, Draws, Params
+    def params(self, sc: Scenario) -> tuple[Any, Any, Any, Callable[..., dict | None], Layout]:
+        """The compiled loop's `compiled.Params`, `compiled.Draws` and `compiled.Net` for
+        ``sc`` and the channel's summary, read from the components `build` makes of it (so that
+        the scenario is read in one place)."""
+        from .compiled import LAYOUT, OBSERVERS, Draws, Net, Params
 
         sy = build(sc)
         n = NQ
@@ -267,8 +266,23 @@ class CompiledEngine:
             limits=np.array([lim.max_speed, lim.max_force, lim.max_innovation,
                              float(lim.max_failed_samples)]),
             positive_theta=True,
+            method=int(sy.coupling.method), b=np.asarray(sy.coupling.b, dtype=float),
+            max_damping=float(sy.coupling.max_damping),
+            rx_f0=initial_packets(sy.q0, sy.v0, sy.model.n_task)[0],
+            rx_b0=initial_packets(sy.q0, sy.v0, sy.model.n_task)[1],
         )
         steps = n_steps(sc)
+        # the network's draws do not depend on the packets: its schedule is computed here, by
+        # the same channel objects the reference engine steps
+        plans = [ch.schedule(steps) for ch in (sy.channel_ms, sy.channel_sm)]
+        net = Net(np.stack([p[0] for p in plans]), np.stack([p[1] for p in plans]))
+        pairs = (("forward", sy.channel_ms, plans[0][2]), ("backward", sy.channel_sm, plans[1][2]))
+
+        def summary(upto: int | None = None) -> dict | None:
+            """`_channel`'s summary of the packets of the first ``upto`` samples."""
+            return {name: ch.summary(st, upto) for name, ch, st in pairs
+                    if hasattr(ch, "summary")} or None
+
         rng, fault_rng = generators(sc.seed)
         # the reference draws master then slave every sample: n normals each from the noise
         # generator, and (with faults) n + 1 uniforms each from the fault generator
@@ -276,7 +290,7 @@ class CompiledEngine:
                  else np.zeros((1, 2, n)))
         faults = (fault_rng.random((steps, 2, n + 1)) if se.faulty
                   else np.zeros((1, 2, n + 1)))
-        return pr, Draws(noise, faults), LAYOUT
+        return pr, Draws(noise, faults), net, summary, LAYOUT
 
     def run(self, sc: Scenario, system: TeleopSystem | None = None,
             progress: Progress | None = None) -> Outcome:
@@ -295,7 +309,7 @@ class CompiledEngine:
         from .compiled import run
 
         _announce_compile()
-        pr, draws, layout = self.params(sc)
+        pr, draws, net, summary, layout = self.params(sc)
         steps = n_steps(sc)
         rec = np.empty((steps, layout.width))
         ctrl = np.zeros(2, dtype=np.int64)  # [stop request, sample the loop is at]
@@ -305,7 +319,7 @@ class CompiledEngine:
 
         def target() -> None:
             try:
-                outcome["result"] = run(rec, ctrl, steps, pr, draws, cov)
+                outcome["result"] = run(rec, ctrl, steps, pr, draws, net, cov)
             except BaseException as exc:  # handed to the main thread, which decides
                 outcome["error"] = exc
 
@@ -328,14 +342,15 @@ class CompiledEngine:
                 raise error
             k = int(ctrl[1])
             return Outcome(rec[:k], layout, "diverged", k * sc.dt,
-                           f"{type(error).__name__}: {error}", covariance)
+                           f"{type(error).__name__}: {error}", covariance, summary(k))
         k, code, side, value = outcome["result"]
         if code == STOPPED:  # only a stop request of ours: cannot happen here
             raise RuntimeError("the compiled loop stopped without being asked to")
         if code == OK:
-            return Outcome(rec, layout, "ok", None, None, covariance)
+            return Outcome(rec, layout, "ok", None, None, covariance, summary())
         return Outcome(rec[:k], layout, "diverged", k * sc.dt,
-                       reason(code, side, value, rec[k], layout.offsets, sc.limits), covariance)
+                       reason(code, side, value, rec[k], layout.offsets, sc.limits), covariance,
+                       summary(k + 1))
 
 
 class Engine(Protocol):

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 
 from ..scenarios import Scenario, dump_scenario
+from .build import channel_kind
 from .engines import Progress, choose
 from .system import TeleopSystem
 from .trajectory import Trajectory
@@ -33,6 +34,25 @@ def check_settled(t: np.ndarray, f_h: np.ndarray, f_e_hat: np.ndarray, window: f
     return None
 
 
+def check_oscillation(t: np.ndarray, v_s: np.ndarray, window: float,
+                      limit: float) -> str | None:
+    """Why a completed run still oscillates, or None: the stated instability rule of a run over
+    a network channel (README, Delay). A run that settles has the slave at rest at the end, so
+    the RMS of its joint speed ``‖v_s‖`` over the final ``window`` seconds is at most ``limit``
+    of the run's peak speed; a growing or sustained oscillation (a limit cycle) is not."""
+    speed = np.linalg.norm(v_s, axis=1)
+    peak = float(speed.max(initial=0.0))
+    if peak == 0.0:
+        return None
+    last = t >= t[-1] - window + 1e-12
+    ratio = float(np.sqrt(np.mean(speed[last] ** 2))) / peak
+    if ratio > limit:
+        return (f"oscillating: the slave's speed RMS over the last {window:g} s is "
+                f"{100 * ratio:.1f}% of its peak {peak:.3g} rad/s (limits.oscillation = "
+                f"{100 * limit:g}%)")
+    return None
+
+
 class _Forward:
     """A progress callback that never goes back in time (a repeated time is passed on: the
     compiled engine reports 0 s while it compiles, so that a progress line's clock moves)."""
@@ -55,7 +75,8 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
     says which ran; an engine that cannot run ``sc`` raises `engines.EngineError`.
 
     ``status`` is ``"ok"`` (completed and settled), ``"unsettled"`` (completed, but the force
-    loop has not brought f̂_e to f_h, `check_settled`) or ``"diverged"``: a run that
+    loop has not brought f̂_e to f_h, `check_settled`, or, over a network channel or with a
+    coupling method, the slave still oscillates, `check_oscillation`) or ``"diverged"``: a run that
     diverges stops at the first unhealthy sample (`health`), and the trajectory then holds
     the samples before it, the time and the reason.
 
@@ -75,6 +96,9 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
     if status == "ok":
         why = check_settled(signals["t"], signals["f_h"], signals["f_e_hat"],
                             sc.limits.settle_window, sc.limits.settle_tolerance)
+        if why is None and (channel_kind(sc) != "ideal" or sc.channel.method != "none"):
+            why = check_oscillation(signals["t"], signals["v_s"], sc.limits.settle_window,
+                                    sc.limits.oscillation)
         if why is not None:
             status, reason = "unsettled", why
     return Trajectory(signals=signals, duration=sc.duration, dt=sc.dt, seed=sc.seed,
@@ -84,4 +108,4 @@ def simulate(sc: Scenario, seed: int | None = None, system: TeleopSystem | None 
                       scenario_toml=dump_scenario(sc))
 
 
-__all__ = ["check_settled", "simulate"]
+__all__ = ["check_oscillation", "check_settled", "simulate"]

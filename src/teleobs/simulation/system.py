@@ -6,8 +6,10 @@ One period ``[t_k, t_k + dt)``, in this order (`step`):
    generators: one for the noise, one for the faults); a missing sample arrives as NaN.
 2. **estimate**: each observer predicts from ``t_{k−1}`` to ``t_k`` under the torque that
    actually acted over that interval, then uses ``y_k``.
-3. **communicate**: master → slave ``(q̂_m, v̂_m, â_m)``, slave → master ``f̂_e``; a channel
-   may deliver nothing in a period, and each side then keeps the last packet delivered.
+3. **communicate**: master → slave ``(q̂_m, v̂_m, â_m)``, slave → master ``f̂_e``, through the
+   ports of the coupling method (`channel.coupling`: the packets' layout, the wave and TDPA laws
+   and the channel's energy books); a channel may deliver nothing in a period, and each side
+   then keeps the last packet delivered (or zeros, ``channel.missing = "zero"``).
 4. **control**: master force law (11), (13) and slave position law (12), (14), on the time,
    estimates and delivered packets only.
 5. **actuate**: each plant is integrated over the period with its torque held (zero-order
@@ -31,11 +33,32 @@ import numpy as np
 
 from .._types import Vector
 from ..channel import Channel, MasterToSlave, SlaveToMaster
+from ..channel.coupling import (
+    N_STATE,
+    NONE,
+    WAVE,
+    channel_energy,
+    initial_packets,
+    master_effort,
+    master_packet,
+    observed,
+    slave_port,
+)
 from ..controllers import Controller
 from ..model import ManipulatorModel
 from ..observers import ForceObserver, Measurement
 from ..plant import JointState, PositionSensor, RobotPlant
 from ..record import Layout
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """The coupling method over the channel (`channel.coupling.METHODS` code), the wave
+    impedance per joint ``b`` (N·m·s/rad, (n,)) and TDPA's damper limit (N·m·s/rad; 0: none)."""
+
+    method: int = NONE
+    b: Vector | None = None
+    max_damping: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -56,6 +79,7 @@ class TeleopSystem:
     dt: float
     q0: Vector
     v0: Vector
+    coupling: Coupling = Coupling()
 
     @cached_property
     def layout(self) -> Layout:
@@ -84,6 +108,11 @@ class TeleopState:
     y_s: Vector
     to_slave: MasterToSlave
     to_master: SlaveToMaster
+    rx_f: Vector
+    rx_b: Vector
+    port_m: Vector
+    port_s: Vector
+    port_ref: Vector
 
     def time(self, dt: float) -> float:
         """``t_k = k·dt`` (computed from the index so that time does not drift)."""
@@ -95,6 +124,7 @@ def init(system: TeleopSystem) -> TeleopState:
     packet each side holds the other at rest at ``q0`` with no force."""
     q0, v0 = system.q0, system.v0
     zero = np.zeros_like(q0)
+    rx_f, rx_b = initial_packets(q0, v0, system.model.n_task)
     return TeleopState(
         k=0,
         x_m=JointState(q0.copy(), v0.copy()),
@@ -111,6 +141,12 @@ def init(system: TeleopSystem) -> TeleopState:
         y_s=q0.copy(),
         to_slave=MasterToSlave(q0.copy(), v0.copy(), zero.copy()),
         to_master=SlaveToMaster(np.zeros(system.model.n_task)),
+        rx_f=rx_f,
+        rx_b=rx_b,
+        port_m=np.zeros(N_STATE),
+        port_s=np.zeros(N_STATE),
+        # the wave's integrated q_d starts at q0; TDPA's drift at 0
+        port_ref=q0.copy() if system.coupling.method == WAVE else zero.copy(),
     )
 
 
@@ -131,11 +167,9 @@ def step(system: TeleopSystem, state: TeleopState, rng: np.random.Generator,
     # 2 estimate (the torques in the measurements are the ones held over the last period)
     obs_m, est_m = sy.observer_m.step(state.obs_m, Measurement(t, y_m, state.tau_m))
     obs_s, est_s = sy.observer_s.step(state.obs_s, Measurement(t, y_s, state.tau_s))
-    # 3 communicate: a period without a delivery keeps the last packet
-    ch_ms, to_slave = sy.channel_ms.step(state.ch_ms, t, MasterToSlave(est_m.q, est_m.v, est_m.a))
-    ch_sm, to_master = sy.channel_sm.step(state.ch_sm, t, SlaveToMaster(est_s.f))
-    to_slave = state.to_slave if to_slave is None else to_slave
-    to_master = state.to_master if to_master is None else to_master
+    # 3 communicate (`channel.coupling`): a period without a delivery keeps the last packet
+    to_slave, to_master, ch_ms, ch_sm, rx_f, rx_b, ports, pc = _communicate(sy, state, t, est_m,
+                                                                          est_s)
     # 4 control
     ctrl_m, tau_m = sy.controller_m.step(state.ctrl_m, t, est_m, to_master)
     ctrl_s, tau_s = sy.controller_s.step(state.ctrl_s, t, est_s, to_slave)
@@ -153,6 +187,10 @@ def step(system: TeleopSystem, state: TeleopState, rng: np.random.Generator,
         "f_h_hat": est_m.f, "f_e_hat": est_s.f, "theta_m_hat": est_m.theta,
         "theta_s_hat": est_s.theta, "tau_m": tau_m, "tau_s": tau_s,
         "sample_status": (est_m.sample, est_s.sample),
+        "e_channel": channel_energy(ports[0], ports[1]),
+        "e_observed": (observed(ports[0]), observed(ports[1])),
+        "packet_age": (sy.channel_ms.age(ch_ms, t), sy.channel_sm.age(ch_sm, t)),
+        "pc_active": pc,
     }
     layout = sy.layout
     if row is None:
@@ -164,8 +202,39 @@ def step(system: TeleopSystem, state: TeleopState, rng: np.random.Generator,
     x_s = sy.plant_s.step(state.x_s, tau_s, t, dt)
     new = TeleopState(k=state.k + 1, x_m=x_m, x_s=x_s, obs_m=obs_m, obs_s=obs_s, ch_ms=ch_ms,
                       ch_sm=ch_sm, ctrl_m=ctrl_m, ctrl_s=ctrl_s, tau_m=tau_m, tau_s=tau_s,
-                      y_m=held_m, y_s=held_s, to_slave=to_slave, to_master=to_master)
+                      y_m=held_m, y_s=held_s, to_slave=to_slave, to_master=to_master,
+                      rx_f=rx_f, rx_b=rx_b, port_m=ports[0], port_s=ports[1], port_ref=ports[2])
     return new, row
+
+
+def _communicate(sy: TeleopSystem, state: TeleopState, t: float, est_m: Any,
+                 est_s: Any) -> tuple[Any, ...]:
+    """Phase 3 through the coupling's ports (`channel.coupling`, its order in a sample)."""
+    cp, model = sy.coupling, sy.model
+    n, m = model.nq, model.n_task
+    b = np.ones(n) if cp.b is None else cp.b
+    st_m, st_s, ref = state.port_m.copy(), state.port_s.copy(), state.port_ref.copy()
+    effort = np.empty(n)
+    pc = [0, 0]
+    if cp.method != NONE:
+        pc[0] = master_effort(cp.method, b, sy.dt, cp.max_damping, est_m.v,
+                              state.rx_b[m:m + n].copy(), state.rx_b, st_m, effort, n, m)
+    tx_f = np.empty(state.rx_f.size)
+    master_packet(cp.method, b, est_m.q, est_m.v, est_m.a, state.rx_b, st_m, tx_f, n)
+    ch_ms, got = sy.channel_ms.step(state.ch_ms, t, tx_f)
+    rx_f = state.rx_f if got is None else got
+    tau_s = model.jacobian(est_s.q).T @ est_s.f
+    q_d, v_d, a_d, tx_b = np.empty(n), np.empty(n), np.empty(n), np.empty(state.rx_b.size)
+    pc[1] = slave_port(cp.method, b, sy.dt, cp.max_damping, rx_f, tau_s, est_s.f, st_s, ref,
+                       q_d, v_d, a_d, tx_b, n, m)
+    ch_sm, got = sy.channel_sm.step(state.ch_sm, t, tx_b)
+    rx_b = state.rx_b if got is None else got
+    if cp.method == NONE:
+        pc[0] = master_effort(cp.method, b, sy.dt, cp.max_damping, est_m.v,
+                              model.jacobian(est_m.q).T @ rx_b[:m], rx_b, st_m, effort, n, m)
+    to_master = SlaveToMaster(rx_b[:m], None if cp.method == NONE else effort)
+    return (MasterToSlave(q_d, v_d, a_d), to_master, ch_ms, ch_sm, rx_f, rx_b,
+            (st_m, st_s, ref), pc)
 
 
 __all__ = ["TeleopState", "TeleopSystem", "init", "step"]

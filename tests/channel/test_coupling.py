@@ -1,0 +1,289 @@
+"""The coupling methods (`channel.coupling`): the wave channel's energy is the wave energy in
+flight, zero-fill keeps it passive under loss and an outage while hold-last does not, TDPA's
+observed energies never go below zero on the delay presets, its controllers dissipate exactly
+the deficit, saturation is counted, the uncompensated loop's problem is visible, and both
+engines agree on every method."""
+
+import math
+
+import numpy as np
+import pytest
+
+from teleobs.channel.coupling import (
+    E_IN,
+    E_OUT,
+    E_REMOTE,
+    METHODS,
+    N_STATE,
+    PC_ACTED,
+    PC_SATURATED,
+    TDPA,
+    WAVE,
+    backward_width,
+    channel_energy,
+    forward_width,
+    initial_packets,
+    master_effort,
+    master_packet,
+    slave_port,
+)
+from teleobs.channel.network import Link, NetworkChannel
+from teleobs.metrics import compute_metrics
+from teleobs.record import NAMES
+from teleobs.scenarios import load_scenario
+from teleobs.simulation import simulate
+from teleobs.simulation.runner import check_oscillation
+
+DT = 1e-3
+N, M = 1, 1  # one joint, one task axis
+B = np.array([2.0])
+K_WALL = 50.0  # the slave side: a spring on the commanded position, τ_s = K q_d
+
+
+class _Constant:
+    """A constant delay of ``d`` samples with an optional outage of the forward direction
+    (samples ``[start, stop)`` lost) and a missing policy: enough to build the cases."""
+
+    def __init__(self, d: int, missing: str, outage: tuple[int, int] = (0, 0)):
+        self.d, self.missing, self.outage = d, missing, outage
+        self.sent: list[np.ndarray] = []
+
+    def step(self, k: int, packet: np.ndarray) -> np.ndarray | None:
+        self.sent.append(packet)
+        j = k - self.d
+        if j < 0:
+            return None
+        if self.outage[0] <= j < self.outage[1]:
+            return np.zeros_like(packet) if self.missing == "zero" else None
+        return self.sent[j]
+
+
+def _wave_run(forward, backward, steps: int, velocity, k_wall: float = K_WALL):
+    """The ports of `channel.coupling` in the engines' order (`system._communicate`), one joint:
+    the master moves with ``velocity(t)``, the slave's effort is a spring on its commanded
+    position. Returns per sample the channel energy and the wave energy in flight (packets sent
+    and not yet used by the port they go to)."""
+    st_m, st_s = np.zeros(N_STATE), np.zeros(N_STATE)
+    rx_f, rx_b = initial_packets(np.zeros(N), np.zeros(N), M)
+    ref = np.zeros(N)
+    effort, q_d, v_d, a_d = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
+    flight_f: dict[int, float] = {}  # seq -> u² of forward packets not yet used
+    flight_b: dict[int, float] = {}
+    e_ch, e_flight = np.empty(steps), np.empty(steps)
+    used_b = None
+    for k in range(steps):
+        t = k * DT
+        v = np.array([velocity(t)])
+        master_effort(WAVE, B, DT, 0.0, v, rx_b[M:M + N].copy(), rx_b, st_m, effort, N, M)
+        if used_b is not None:
+            flight_b.pop(used_b, None)
+        tx_f = np.empty(forward_width(N))
+        master_packet(WAVE, B, np.zeros(N), v, np.zeros(N), rx_b, st_m, tx_f, N)
+        flight_f[k] = tx_f[3 * N] ** 2
+        got = forward.step(k, np.append(tx_f, k))  # the last field: its sequence number
+        if got is not None:
+            rx_f = got[:-1]
+            if got.any():  # zeros (zero-fill) carry no wave; a lost packet stays on the books
+                flight_f.pop(int(got[-1]), None)
+        tau = k_wall * ref.copy()
+        tx_b = np.empty(backward_width(N, M))
+        slave_port(WAVE, B, DT, 0.0, rx_f, tau, np.zeros(M), st_s, ref, q_d, v_d, a_d, tx_b,
+                   N, M)
+        flight_b[k] = tx_b[M + N] ** 2
+        got = backward.step(k, np.append(tx_b, k))
+        used_b = None
+        if got is not None:
+            rx_b = got[:-1]
+            # used by the master at the next sample (the engines' order)
+            used_b = int(got[-1]) if got.any() else None
+        e_ch[k] = channel_energy(st_m, st_s)
+        e_flight[k] = 0.5 * DT * (sum(flight_f.values()) + sum(flight_b.values()))
+    return e_ch, e_flight
+
+
+def _sine(t):
+    return 0.3 * math.sin(2 * math.pi * 0.5 * t)
+
+
+def test_wave_channel_energy_is_the_wave_energy_in_flight_at_constant_delay():
+    d = 50  # 50 ms each way
+    e_ch, e_flight = _wave_run(_Constant(d, "zero"), _Constant(d, "zero"), 4000, _sine)
+    assert np.abs(e_ch - e_flight).max() < 1e-9
+    assert e_ch.min() >= -1e-12 and e_ch.max() > 1e-3  # something is in flight
+
+
+def test_the_identity_fails_when_the_books_are_wrong():
+    """Break-it check of the harness: with a port's power identity broken (the slave's
+    returned wave scaled) the channel energy is no longer the energy in flight."""
+    class Scaled(_Constant):
+        def step(self, k, packet):
+            p = packet.copy()
+            p[M + N] *= 1.1
+            return super().step(k, p)
+
+    e_ch, e_flight = _wave_run(_Constant(50, "zero"), Scaled(50, "zero"), 2000, _sine)
+    assert np.abs(e_ch - e_flight).max() > 1e-6
+
+
+def _net_run(link: Link, steps: int, velocity, seed: int = 0):
+    """`_wave_run` over the real network channel (both directions ``link``)."""
+    class Net:
+        def __init__(self, direction):
+            self.ch = NetworkChannel(link, DT, seed, direction)
+            self.st = self.ch.init()
+
+        def step(self, k, packet):
+            self.st, got = self.ch.step(self.st, k * DT, packet)
+            return got
+
+    return _wave_run(Net("forward"), Net("backward"), steps, velocity)
+
+
+@pytest.mark.parametrize("link", [Link(delay=0.05, loss=0.05, missing="zero"),
+                                  Link(delay=0.05, jitter=0.01, loss=0.05, missing="zero"),
+                                  Link(delay=0.05, jitter=0.01, order="allow", missing="zero")],
+                         ids=["5% loss", "5% loss, jitter", "reordering"])
+def test_zero_fill_keeps_the_wave_channel_passive(link):
+    e_ch, e_flight = _net_run(link, 6000, _sine)
+    assert e_ch.min() >= -1e-12
+    # what was zero-filled or dropped is dissipated: never more energy than in flight
+    assert (e_ch - e_flight).min() >= -1e-9
+
+
+def _peak_outage(missing):
+    """A 370 ms forward outage from t = 1 s in a 0.5 Hz stroke of the master against the
+    slave's spring, constant 50 ms delay otherwise (the case found by scanning springs of
+    0-500 N·m/rad, outage starts 1-3 s and strokes of 0.125 and 0.5 Hz for hold-last's worst)."""
+    start = 1000
+    return _wave_run(_Constant(50, missing, (start, start + 370)), _Constant(50, missing),
+                     4000, lambda t: 0.6 * math.sin(2 * math.pi * 0.5 * t))
+
+
+def test_a_370_ms_outage_zero_filled_stays_passive():
+    e_ch, _ = _peak_outage("zero")
+    assert e_ch.min() >= -1e-12
+
+
+def test_hold_last_is_not_passive():
+    """The documented reason zero-fill is the default for waves: holding the last wave over
+    the same outage repeats it, and the channel generates energy."""
+    e_ch, _ = _peak_outage("hold")
+    assert e_ch.min() < -0.5  # −0.80 J measured
+
+
+def test_wave_is_zero_filled_by_default():
+    assert load_scenario("paper/nominal", {"channel.method": "wave"}).channel.missing == "zero"
+    assert load_scenario("paper/nominal", {"channel.method": "tdpa"}).channel.missing == "hold"
+    assert load_scenario("paper/nominal", {"channel.method": "wave", "channel.missing":
+                                           "hold"}).channel.missing == "hold"
+
+
+def test_a_passivity_controller_step_dissipates_exactly_the_deficit():
+    """Master: the received torque would take 0.5 J out with only 0.2 J of remote input on
+    record; the damper takes away exactly the 0.3 J deficit, so the observed energy is 0."""
+    v, tau = np.array([1.0, 2.0]), np.array([-50.0, -225.0])  # P = −500 W over 1 ms
+    n, m = 2, 2
+    rx = np.zeros(backward_width(n, m))
+    rx[m:m + n], rx[m + 2 * n] = tau, 0.2
+    st, effort = np.zeros(N_STATE), np.empty(n)
+    code = master_effort(TDPA, np.ones(n), DT, 0.0, v, tau, rx, st, effort, n, m)
+    assert code == PC_ACTED
+    assert st[E_REMOTE] == 0.2 and st[E_OUT] == pytest.approx(0.2, abs=1e-15)
+    assert st[E_IN] == 0.0
+    # the change is a damper along v̂_m: F_m − τ_rx ∥ v, against the motion (positive gain)
+    delta = effort - tau
+    assert np.allclose(delta / v, delta[0] / v[0]) and delta[0] / v[0] > 0
+    # with a limit below the gain it needs: saturated, the deficit left
+    st2 = np.zeros(N_STATE)
+    code = master_effort(TDPA, np.ones(n), DT, 1.0, v, tau, rx, st2, effort, n, m)
+    assert code == PC_SATURATED and st2[E_REMOTE] - st2[E_OUT] < -0.29
+    # the slave: an admittance-type damper on the commanded velocity, same books
+    fwd = np.zeros(forward_width(n))
+    fwd[n:2 * n], fwd[4 * n] = v, 0.2  # v̂_md, Ê_in of the master
+    st3, ref = np.zeros(N_STATE), np.zeros(n)
+    q_d, v_d, a_d, tx = np.empty(n), np.empty(n), np.empty(n), np.empty(backward_width(n, m))
+    code = slave_port(TDPA, np.ones(n), DT, 0.0, fwd, -tau, np.zeros(m), st3, ref, q_d, v_d,
+                      a_d, tx, n, m)
+    assert code == PC_ACTED and st3[E_OUT] == pytest.approx(0.2, abs=1e-15)
+    # its drift is taken off the position reference
+    np.testing.assert_allclose(q_d, -ref)
+    np.testing.assert_allclose(ref, DT * (v - v_d), rtol=1e-12)
+
+
+TDPA_CASES = [("delay/intercontinental-tdpa", {}), ("delay/geo-tdpa", {}),
+              ("delay/rs2009-max-tdpa", {}),
+              ("delay/intercontinental-tdpa", {"channel.profile": "stress"})]
+
+
+@pytest.mark.parametrize("pid, over", TDPA_CASES,
+                         ids=["intercontinental", "geo", "rs2009-max", "stress"])
+def test_tdpa_observed_energies_never_go_below_zero(pid, over):
+    traj = simulate(load_scenario(pid, over))
+    assert traj.status != "diverged", traj.reason
+    assert traj.e_observed.min() >= -1e-9
+    assert traj.e_channel.min() >= -1e-9
+    assert (traj.pc_active > 0).any(axis=0).all()  # both controllers had work to do
+    m = compute_metrics(traj)["channel"]
+    assert m["method"] == "tdpa" and m["pc_saturated"] == {"master": 0, "slave": 0}
+    assert 0 < m["pc_acted"]["master"] < 1 and m["observed_min"]["slave"] >= -1e-9
+
+
+def test_tdpa_saturation_is_counted_and_its_deficit_reported():
+    traj = simulate(load_scenario("delay/intercontinental-tdpa",
+                                  {"channel.max_damping": 0.01, "duration": 6.0}))
+    m = compute_metrics(traj)["channel"]
+    assert sum(m["pc_saturated"].values()) == int(np.sum(traj.pc_active == 2)) > 0
+    assert min(m["observed_min"].values()) < -1e-6  # the unresolved deficit
+
+
+def test_without_a_passivity_layer_the_problem_is_visible():
+    """intercontinental, method none, wall contact: the channel generates energy and the run
+    is reported unstable (here: diverged), not a plausible-looking number."""
+    traj = simulate(load_scenario("delay/intercontinental-none"))
+    assert traj.e_channel.min() < -0.1
+    assert traj.status == "diverged"
+    m = compute_metrics(traj)["channel"]
+    assert m["energy_min"] == traj.e_channel.min() < 0
+
+
+def test_the_wave_wall_contact_settles_and_stays_passive():
+    traj = simulate(load_scenario("delay/intercontinental-wave"))
+    assert traj.status != "diverged"
+    assert check_oscillation(traj.t, traj.v_s, 1.0, 0.01) is None
+    assert traj.e_channel.min() >= -1e-12
+
+
+def test_the_oscillation_rule():
+    t = np.arange(0, 5, DT)
+    decaying = np.exp(-3 * t)[:, None] * np.sin(20 * t)[:, None] * np.ones((1, 2))
+    assert check_oscillation(t, decaying, 1.0, 0.01) is None
+    cycle = np.sin(20 * t)[:, None] * np.ones((1, 2))
+    assert "oscillating" in check_oscillation(t, cycle, 1.0, 0.01)
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.parametrize("profile", ["ideal", "lossy-wifi", "geo"])
+def test_both_engines_agree_on_every_method(method, profile):
+    sc = load_scenario("delay/intercontinental-none", {"duration": 2.0, "channel.profile":
+                                                       profile, "channel.method": method})
+    fast, ref = simulate(sc, engine="fast"), simulate(sc, engine="reference")
+    assert (fast.engine, ref.engine) == ("fast", "reference")
+    assert fast.status == ref.status and fast.n_steps == ref.n_steps
+    for name in NAMES:
+        a, b = getattr(fast, name), getattr(ref, name)
+        scale = max(np.abs(b).max(initial=0.0), 1e-12)
+        assert np.abs(a - b).max(initial=0.0) <= 1e-9 * scale, name
+    assert fast.channel == ref.channel
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pid", [f"delay/{c}" for c in (
+    "intercontinental-none", "intercontinental-wave", "intercontinental-tdpa", "geo-none",
+    "geo-wave", "geo-tdpa", "rs2009-max-tdpa")])
+def test_both_engines_agree_on_the_delay_presets(pid):
+    sc = load_scenario(pid)
+    fast, ref = simulate(sc, engine="fast"), simulate(sc, engine="reference")
+    assert fast.status == ref.status and fast.n_steps == ref.n_steps
+    for name in NAMES:
+        a, b = getattr(fast, name), getattr(ref, name)
+        assert np.abs(a - b).max(initial=0.0) <= 1e-9 * max(np.abs(b).max(initial=0.0), 1e-12)
