@@ -82,7 +82,7 @@ def test_report_links_and_contents(out):
     assert 'src="data:image/gif;base64,' in page
     assert "animation/animation.html" in files
     # tables scroll inside their own box
-    assert page.count('<div class="scroll"><table') == 4
+    assert page.count('<div class="scroll"><table') == 5  # the delay study's table too
 
 
 def test_report_loads_in_a_headless_browser(out, tmp_path):
@@ -99,7 +99,7 @@ def test_report_loads_in_a_headless_browser(out, tmp_path):
     ok, total = map(int, loaded.groups())
     # 16 paper figures, 4 comparisons, 2 robots, 7 per-run figures for each of 6 cases, and
     # the animation
-    assert total == 22 + 6 * 7 + 1 and ok == total
+    assert total == 22 + 6 * 7 + 1 + 2 and ok == total  # + the delay study's two figures
     assert '<table id="claims">' in dom and "C8" in dom
     for width in (700, 1280):
         shot = tmp_path / f"shot{width}.png"

@@ -9,7 +9,11 @@ Runs (each a `RunSpec`, re-runnable alone with ``teleobs run``):
   1 ms, and all presets with both observers at 0.1 ms (seed 0; at 0.1 ms one RK4 step per
   sample in the plant and the observers, a finer step than the default two per 1 ms);
 - the URDF-robot cases `figures.ROBOTS` (``panda/payload``, ``ur5/contact``) with both
-  observers for ``duration`` s: their own figure and table rows, not paper claims.
+  observers for ``duration`` s: their own figure and table rows, not paper claims;
+- beyond the paper, the delay study (`delay`, into ``delay/``): delay × loss × coupling method
+  on ``delay/intercontinental-none``, ``seeds`` seeds (at most 10) of the preset's 12 s; a
+  ``duration`` below the default 10 s makes it quick (a reduced grid, 2 seeds, runs of
+  ``duration``).
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
 from ..scenarios import load_scenario
 from ..simulation.engines import choose
-from . import figures, runplot
+from . import delay, figures, runplot
 from .animate import animate
 from .claims import claims_markdown, evaluate
 from .html import Section, figure, markdown_table, page
@@ -93,10 +97,27 @@ def reproduce(out: str | Path, seeds: int = 10, jobs: int | None = None,
     with prepare_output(out, force, "reproduce", command) as output:
         progress = None if quiet else ProgressBar("reproduce")
         results = run_all(specs, jobs, progress)
+        seconds = time.perf_counter() - start
         with output.writing() as tmp:
-            claims = _write(tmp, specs, results, seeds, duration, time.perf_counter() - start,
-                            jobs, quiet)
+            extra = _delay_study(tmp, seeds, duration, jobs, quiet)
+            claims = _write(tmp, specs, results, seeds, duration, seconds, jobs, quiet, [extra])
     return claims
+
+
+def _delay_study(d: Path, seeds: int, duration: float, jobs: int | None,
+                 quiet: bool) -> Section:
+    """Beyond the paper: the delay × loss × coupling sweep (`delay`) into ``d/delay``. A
+    ``duration`` below the default 10 s is a quick reproduce: the reduced grid
+    (`delay.plan`), at most 2 seeds, runs of ``duration``; else the full grid, ``seeds``
+    seeds (at most 10) and the preset's 12 s runs."""
+    quick = duration < 10.0
+    n = min(seeds, 2 if quick else 10)
+    start = time.perf_counter()
+    summary = delay.study(d / "delay", jobs, n, None if quiet else ProgressBar("delay    "),
+                          **delay.plan(quick), duration=duration if quick else None)
+    seconds = time.perf_counter() - start
+    delay.figures(d / "delay", summary, delay.read_runs(d / "delay"))
+    return delay.section(d, d / "delay", summary, n, duration if quick else None, seconds)
 
 
 def _case_sections(d: Path) -> list[Section]:
@@ -191,7 +212,8 @@ def _draw_all(tasks: list[tuple[Path, str, tuple[Any, ...]]], trajectories: dict
 
 
 def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: int,
-           duration: float, seconds: float, jobs: int | None, quiet: bool) -> dict[str, Any]:
+           duration: float, seconds: float, jobs: int | None, quiet: bool,
+           extra: list[Section] | None = None) -> dict[str, Any]:
     base = (("duration", duration),)
 
     def main_runs(pid: str, obs: str) -> list[RunResult]:
@@ -296,6 +318,7 @@ def _write(d: Path, specs: list[RunSpec], results: dict[str, RunResult], seeds: 
                 "a line; for the noisy cases the mean and the 2.5–97.5 percentile band over "
                 "the seeds are drawn beside it. Each case ends with the figures of "
                 "<code>teleobs plot</code> for its EAOB run of seed 0.</p>", _case_sections(d)),
+        *(extra or []),
     ]
     (d / "report.html").write_text(page("teleobs: reproducing the EAOB paper", intro, sections),
                                    encoding="utf-8")
