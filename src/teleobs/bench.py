@@ -11,6 +11,9 @@ numbers are reported. The 8-state model is the EAOB of ``paper/both`` (slave sid
   ``P = Φ P Φᵀ + Q Ts``, ``Φ = I + F Ts``), and ``eaob_vs_filterpy`` the ratio.
 - ``closed_loop_step_us``: one whole sample (2 observers, 2 controllers, 2 plants, record) of
   ``paper/both`` with the EAOB, and ``realtime_factor``, simulated seconds per wall second.
+- ``closed_loop_step_us_channel``: the same sample with the ``intercontinental`` channel and
+  ``tdpa`` (the network's schedule, computed before the loop, included), and
+  ``channel_vs_ideal`` its ratio to ``closed_loop_step_us``.
 - ``observer_step_p50_us`` … ``_max_us``: the latency distribution of 100,000 observer steps,
   each timed alone, as a real-time loop would see it.
 - ``sweep_runs_per_s``: throughput of ``teleobs sweep`` over all cores.
@@ -114,9 +117,15 @@ def bench_filterpy(sc: Any, calls: int, batches: int) -> float | None:
     return _median_us(step, max(1, calls // 20), batches)
 
 
-def bench_closed_loop(repeats: int, duration: float) -> tuple[float, float]:
-    """Median µs per closed-loop sample of ``paper/both`` and the real-time factor."""
-    sc = load_scenario(PRESET, {"duration": duration})
+#: the channel of ``closed_loop_step_us_channel``
+CHANNEL = {"channel.profile": "intercontinental", "channel.method": "tdpa"}
+
+
+def bench_closed_loop(repeats: int, duration: float,
+                      changes: dict[str, Any] | None = None) -> tuple[float, float]:
+    """Median µs per closed-loop sample of ``paper/both`` (with ``changes``) and the real-time
+    factor."""
+    sc = load_scenario(PRESET, {"duration": duration, **(changes or {})})
     simulate(load_scenario(PRESET, {"duration": 0.01}))
     times = []
     for _ in range(repeats):
@@ -187,6 +196,9 @@ def run(quick: bool = False) -> dict[str, Any]:
     out["eaob_vs_filterpy"] = None if fp is None else fp / out["eaob_step_us"]
     out["closed_loop_step_us"], out["realtime_factor"] = bench_closed_loop(
         1 if quick else 5, 1.0 if quick else 10.0)
+    out["closed_loop_step_us_channel"], _ = bench_closed_loop(1 if quick else 5,
+                                                              1.0 if quick else 10.0, CHANNEL)
+    out["channel_vs_ideal"] = out["closed_loop_step_us_channel"] / out["closed_loop_step_us"]
     out.update(bench_latency(sc, 2000 if quick else 100_000))
     panda = (20, 3) if quick else (200, 9)
     out["eaob_step_us_panda"] = bench_panda(*panda)

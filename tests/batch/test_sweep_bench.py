@@ -58,7 +58,8 @@ def test_bench_reports_every_figure_by_name():
     names = ["eaob_step_us", "filterpy_ekf_step_us", "eaob_vs_filterpy", "closed_loop_step_us",
              "realtime_factor", "observer_step_p50_us", "observer_step_p99_us",
              "observer_step_p999_us", "observer_step_max_us", "sweep_runs_per_s",
-             "eaob_step_us_panda", "eaob_step_us_panda_dense", "panda_dense_vs_kernels"]
+             "eaob_step_us_panda", "eaob_step_us_panda_dense", "panda_dense_vs_kernels",
+             "closed_loop_step_us_channel", "channel_vs_ideal"]
     for name in names:
         assert name in results
         value = results[name]
