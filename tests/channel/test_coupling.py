@@ -28,7 +28,7 @@ from teleobs.channel.coupling import (
     slave_port,
 )
 from teleobs.channel.network import Link, NetworkChannel
-from teleobs.metrics import compute_metrics
+from teleobs.metrics import compute_metrics, stable
 from teleobs.record import NAMES
 from teleobs.scenarios import load_scenario
 from teleobs.simulation import simulate
@@ -238,12 +238,16 @@ def test_tdpa_saturation_is_counted_and_its_deficit_reported():
 
 def test_without_a_passivity_layer_the_problem_is_visible():
     """intercontinental, method none, wall contact: the channel generates energy and the run
-    is reported unstable (here: diverged), not a plausible-looking number."""
+    is reported unstable (here: a sustained oscillation), not a plausible-looking number; the
+    same contact over the ideal channel settles."""
     traj = simulate(load_scenario("delay/intercontinental-none"))
     assert traj.e_channel.min() < -0.1
-    assert traj.status == "diverged"
+    assert traj.status == "unsettled" and traj.reason.startswith("oscillating")
     m = compute_metrics(traj)["channel"]
-    assert m["energy_min"] == traj.e_channel.min() < 0
+    assert m["energy_min"] == traj.e_channel.min() < 0 and m["stable"] is False
+    ideal = simulate(load_scenario("delay/intercontinental-none", {"channel.profile": "ideal"}))
+    assert ideal.status == "ok" and stable(ideal)
+    assert abs(ideal.f_e[-1, 0] - 10.0) < 0.05
 
 
 def test_the_wave_wall_contact_settles_and_stays_passive():
@@ -251,6 +255,7 @@ def test_the_wave_wall_contact_settles_and_stays_passive():
     assert traj.status != "diverged"
     assert check_oscillation(traj.t, traj.v_s, 1.0, 0.01) is None
     assert traj.e_channel.min() >= -1e-12
+    assert compute_metrics(traj)["channel"]["stable"] is True
 
 
 def test_the_oscillation_rule():

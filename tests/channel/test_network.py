@@ -128,7 +128,7 @@ def test_seeded_and_its_own_generator():
     for k in range(200):
         fwd.step(sf, k * DT, k)
         bwd.step(sb, k * DT, k)
-    assert sf.lost != sb.lost
+    assert not np.array_equal(sf.lost[:200], sb.lost[:200])
 
 
 @pytest.mark.parametrize("preset", ["paper/nominal", "paper/params", "paper/noise",
@@ -216,3 +216,36 @@ def test_engines_and_metrics(tmp_path, capsys):
     assert main(["run", "paper/nominal", "--set", "duration=0.1", "--set",
                  "channel.profile=lan", "--out", str(out)]) == 0
     assert "teleobs: engine fast" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("link", [
+    Link(delay=0.01, jitter=0.005, loss=0.1),
+    Link(delay=0.02, jitter=0.004, jitter_model="normal", order="allow", loss=0.05,
+         loss_model="gilbert-elliott", burst_length=3.0, missing="zero"),
+    Link(delay=0.05, jitter=0.02, buffer=0.06, loss=0.01),
+    Link(delay=0.003, jitter=0.003, order="allow"),
+], ids=["uniform", "normal-allow-ge-zero", "buffer", "reorder"])
+def test_the_plan_is_the_heap_of_packets_in_flight(link):
+    """A second implementation: the network as first written, a heap of packets in flight
+    stepped in Python (`heap_network`), delivers the same packets at the same samples with the
+    same log and ages."""
+    import heap_network
+
+    n = 20_000
+    old = heap_network.NetworkChannel(link, DT, 7, "backward")
+    st_old = old.init()
+    new = NetworkChannel(link, DT, 7, "backward")
+    st_new = new.init()
+    for k in range(n):
+        packet = np.array([k + 1.0])
+        st_old, a = old.step(st_old, k * DT, packet)
+        st_new, b = new.step(st_new, k * DT, packet)
+        assert (a is None) == (b is None) and (a is None or a[0] == b[0]), k
+    log_old, log_new = old.log(st_old), new.log(st_new)
+    for key in ("seq", "t_arrive", "lost", "late", "reordered"):
+        assert np.array_equal(log_old[key], log_new[key], equal_nan=True), key
+    np.testing.assert_allclose(log_old["age"], log_new["age"], rtol=0, atol=1e-12)
+    deliver, age, _ = new.schedule(n)
+    np.testing.assert_allclose(age[np.isfinite(log_new["age"])],
+                               log_new["age"][np.isfinite(log_new["age"])], atol=1e-15)
+    assert (deliver >= -2).all()

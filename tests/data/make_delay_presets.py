@@ -5,10 +5,13 @@ below; each file is complete, so that a user can copy and edit one):
 
 A wall contact by a person: the operator's hand (an impedance, 200 N/m, 20 N·s/m) moves the
 master's end effector 22.4 cm along +x, 10 cm past a 200 N/m wall the slave meets at x = 0.95 m,
-and holds; with an ideal channel the arms settle pressing the wall with ~10 N. The master's
-force gains are lower than the paper's (K_mc = 0: a hand of 200 N/m closes the paper's
-0.5 rad/(N·m) into a loop gain near 100) and the EAOB's θ is frozen (Q_θ = P0_θ = 1e-8): in
-hard contact a free θ̂ soaks up the force and leaves the physical range within 3 s (tried).
+and holds; with an ideal channel the arms settle pressing the wall with 10 N. The master's
+force gains are 250 and 70 times lower than the paper's (K_mc = 0.002, K_mic = 0.02: a hand
+of 200 N/m closes the paper's 0.5 rad/(N·m) into a loop gain near 100; with K_mc = 0 the ideal
+run keeps a 0.75 Hz oscillation of 7 mm, with K_mc = 0.001, K_mic = 0.01 the loop stays stable
+up to 50 ms and the delay's problem only shows at 250 ms; tried) and the EAOB's θ is frozen
+(Q_θ = P0_θ = 1e-8): in hard contact a free θ̂ soaks up the force and leaves the physical
+range within 3 s (tried).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ Q = [1e-10] * 4 + [0.3, 0.3, 1e-8, 1e-8]
 P0 = [1e-4] * 4 + [1.0, 1.0, 1e-8, 1e-8]
 BASE = {
     "duration": 12.0, "robot.q0": [0.3, 1.4], "controller.master.q_ref": [0.3, 1.4],
-    "controller.master.K_mc": [0.0, 0.0], "controller.master.K_mic": [0.01, 0.01],
+    "controller.master.K_mc": [0.002, 0.002], "controller.master.K_mic": [0.02, 0.02],
     "environment.kind": "wall", "environment.stiffness": 200.0,
     "environment.rest": [0.95, 0.0], "environment.normal": [1.0, 0.0],
     "operator.kind": "impedance", "operator.stiffness": 200.0, "operator.damping": 20.0,

@@ -29,12 +29,12 @@ direction's spawn key), so a channel leaves the sensor's noise and faults as the
 from __future__ import annotations
 
 import dataclasses
-import heapq
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from .._jit import njit
 
 #: spawn keys of the two directions' generators (the sensor uses 0 and 1: `engines.generators`)
 SPAWN_KEYS = {"forward": 2, "backward": 3}
@@ -64,25 +64,93 @@ class Link:
         return self.delay == self.jitter == self.loss == self.buffer == 0.0
 
 
+@njit
+def plan(rng, n, dt, delay, jitter, normal, loss, ge, to_good, to_bad, fifo, buffer, zero):
+    """The network's fate of ``n`` packets, one sent each sample ``t_k = k dt`` (module
+    docstring), drawn from ``rng`` in order, one packet after the other: a uniform for the loss
+    (``ge``: the Gilbert–Elliott chain's step, with ``to_good``/``to_bad``), then, for a packet
+    not lost and ``jitter > 0``, a uniform on [−1, 1] (``normal`` false) or standard normals
+    until one is within ±3.
+
+    Returns ``t_arrive`` (NaN: lost or late), ``lost``, ``late``, ``stale`` (the sample at which
+    a packet was found older than one already delivered and dropped; −1 never), ``deliver``
+    (per sample the packet delivered, −1 none, −2 zeros: ``zero`` and one was delivered before)
+    and ``newest`` (per sample the packet last delivered, −1 none yet). Both engines run on
+    it: the reference engine's `NetworkChannel.step` and the compiled loop's schedule."""
+    eps = 1e-9 * dt  # a packet arriving this much after a sample time counts as in time
+    t_arrive = np.full(n, np.nan)
+    lost = np.zeros(n, dtype=np.bool_)
+    late = np.zeros(n, dtype=np.bool_)
+    bad = False
+    last = -np.inf
+    for k in range(n):
+        t = k * dt
+        u = rng.random()
+        if ge:
+            bad = (u >= to_good) if bad else (u < to_bad)
+            lost[k] = bad
+        else:
+            lost[k] = u < loss
+        if lost[k]:
+            continue
+        d = delay
+        if jitter > 0.0:
+            if normal:
+                z = rng.standard_normal()
+                while abs(z) > 3.0:  # truncated at ±3σ (redrawn: 0.27% of draws)
+                    z = rng.standard_normal()
+            else:
+                z = rng.uniform(-1.0, 1.0)
+            d = max(delay + jitter * z, 0.0)
+        arrival = t + d
+        if fifo:
+            arrival = max(arrival, last)
+            last = arrival
+        if buffer > 0.0:
+            play = t + buffer
+            if arrival > play + eps:
+                late[k] = True
+                continue
+            arrival = play
+        t_arrive[k] = arrival
+    # delivery: packets in order of arrival, a tie by sequence (argsort puts NaN last)
+    order = np.argsort(t_arrive, kind="mergesort")
+    stale = np.full(n, -1, dtype=np.int64)
+    deliver = np.full(n, -1, dtype=np.int64)
+    newest = np.full(n, -1, dtype=np.int64)
+    cur = -1
+    j = 0
+    for k in range(n):
+        t = k * dt
+        got = -1
+        while j < n and t_arrive[order[j]] <= t + eps:
+            s = order[j]
+            j += 1
+            if s < cur:  # overtaken by a newer packet already delivered
+                stale[s] = k
+                continue
+            cur = s
+            got = s
+        if got < 0 and zero and cur >= 0:
+            got = -2
+        deliver[k] = got
+        newest[k] = cur
+    return t_arrive, lost, late, stale, deliver, newest
+
+
 @dataclass
 class LinkState:
-    """What one direction holds during a run (updated in place by `NetworkChannel.step`)."""
+    """What one direction holds during a run: the network's `plan` for the first samples
+    (extended as the run goes on), the packets sent and the samples stepped (``sent``)."""
 
-    rng: np.random.Generator
-    bad: bool = False  # the Gilbert–Elliott chain's state
     sent: int = 0
-    last_arrival: float = -math.inf  # for fifo
-    newest: int = -1  # seq of the newest packet delivered
-    newest_sent: float = math.nan  # its send time
-    flight: list[tuple[float, int, float, Any]] = field(default_factory=list)  # heap
-    # the packet log, one entry per packet sent (arrival NaN: lost or late)
-    t_send: list[float] = field(default_factory=list)
-    t_arrive: list[float] = field(default_factory=list)
-    lost: list[bool] = field(default_factory=list)
-    late: list[bool] = field(default_factory=list)
-    reordered: list[bool] = field(default_factory=list)
-    # per sample: the age of the newest packet delivered so far (s; NaN before the first)
-    age: list[float] = field(default_factory=list)
+    packets: list[Any] = field(default_factory=list)
+    t_arrive: np.ndarray = field(default_factory=lambda: np.empty(0))
+    lost: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=bool))
+    late: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=bool))
+    stale: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    deliver: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    newest: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
 
 
 def zero_like(packet: Any) -> Any:
@@ -96,108 +164,88 @@ def zero_like(packet: Any) -> Any:
 class NetworkChannel:
     """One direction of a packet network (`Link`), stepped once per sample of ``dt`` s."""
 
+    #: samples planned at first (doubled whenever a run goes beyond)
+    FIRST_PLAN = 4096
+
     def __init__(self, link: Link, dt: float, seed: int, direction: str = "forward"):
         self.link = link
         self.dt = float(dt)
         self.seed = int(seed)
         self.direction = direction
-        # a packet arriving up to this much after a sample time counts as in time for it
-        self._eps = 1e-9 * self.dt
         ge = link.loss_model == "gilbert-elliott" and link.loss > 0.0
+        self._ge = ge
         self._to_good = 1.0 / link.burst_length if ge else 1.0
         self._to_bad = link.loss / ((1.0 - link.loss) * link.burst_length) if ge else 0.0
 
-    def init(self) -> LinkState:
-        """A fresh state with the direction's own generator."""
+    def _rng(self) -> np.random.Generator:
+        """The direction's own generator (spawned from the run's seed, `SPAWN_KEYS`)."""
         key = SPAWN_KEYS[self.direction]
-        return LinkState(np.random.default_rng(np.random.SeedSequence(self.seed,
-                                                                      spawn_key=(key,))))
+        return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(key,)))
 
-    def _lost(self, st: LinkState) -> bool:
-        u = st.rng.random()
-        if self.link.loss_model == "gilbert-elliott":
-            st.bad = (u >= self._to_good) if st.bad else (u < self._to_bad)
-            return st.bad
-        return u < self.link.loss
+    def _plan(self, n: int) -> tuple[np.ndarray, ...]:
+        link = self.link
+        return plan(self._rng(), int(n), self.dt, float(link.delay), float(link.jitter),
+                    link.jitter_model == "normal", float(link.loss), self._ge, self._to_good,
+                    self._to_bad, link.order == "fifo", float(link.buffer),
+                    link.missing == "zero")
 
-    def _delay(self, st: LinkState) -> float:
-        j = self.link.jitter
-        if j == 0.0:
-            return self.link.delay
-        if self.link.jitter_model == "uniform":
-            z = st.rng.uniform(-1.0, 1.0)
-        else:
-            z = st.rng.standard_normal()
-            while abs(z) > 3.0:  # truncated at ±3σ (redrawn: 0.27% of draws)
-                z = st.rng.standard_normal()
-        return max(self.link.delay + j * z, 0.0)
+    def init(self) -> LinkState:
+        """A fresh state (the network planned for the first samples)."""
+        st = LinkState()
+        self._extend(st, self.FIRST_PLAN)
+        return st
+
+    def _extend(self, st: LinkState, n: int) -> None:
+        # a plan of n samples begins with the plan of fewer: the same draws, in the same order,
+        # and a delivery at sample k depends only on the packets sent up to k
+        (st.t_arrive, st.lost, st.late, st.stale, st.deliver, st.newest) = self._plan(n)
 
     def step(self, st: LinkState, t: float, packet: Any) -> tuple[LinkState, Any | None]:
-        """Send ``packet`` at ``t``; return the state and the packet delivered at ``t`` (None:
-        nothing new, hold the last one)."""
-        link = self.link
-        seq = st.sent
+        """Send ``packet`` at ``t`` (the next sample); return the state and the packet delivered
+        at ``t`` (None: nothing new, hold the last one)."""
+        k = st.sent
+        if k >= st.deliver.size:
+            self._extend(st, 2 * st.deliver.size)
+        st.packets.append(packet)
         st.sent += 1
-        lost, late, arrival = self._lost(st), False, math.nan
-        if not lost:
-            arrival = t + self._delay(st)
-            if link.order == "fifo":
-                arrival = max(arrival, st.last_arrival)
-                st.last_arrival = arrival
-            if link.buffer > 0.0:
-                play = t + link.buffer
-                late = arrival > play + self._eps
-                arrival = math.nan if late else play
-        st.t_send.append(t)
-        st.t_arrive.append(arrival)
-        st.lost.append(lost)
-        st.late.append(late)
-        st.reordered.append(False)
-        if not (lost or late):
-            heapq.heappush(st.flight, (arrival, seq, t, packet))
-        delivered = None
-        while st.flight and st.flight[0][0] <= t + self._eps:
-            _, s, sent, p = heapq.heappop(st.flight)
-            if s < st.newest:  # overtaken by a newer packet already delivered
-                st.reordered[s] = True
-                continue
-            st.newest, st.newest_sent, delivered = s, sent, p
-        st.age.append(t - st.newest_sent)
-        if delivered is None and link.missing == "zero" and st.newest >= 0:
+        which = int(st.deliver[k])
+        if which >= 0:
+            return st, st.packets[which]
+        if which == -2:
             return st, zero_like(packet)
-        return st, delivered
+        return st, None
 
     def age(self, st: LinkState, t: float) -> float:
-        """The age at ``t`` of the newest packet delivered (s); before the first, ``t`` (the
-        values held at the start count as sent at 0)."""
-        return t if st.newest < 0 else t - st.newest_sent
+        """The age at the last sample stepped (``t``) of the newest packet delivered (s), in
+        whole samples; before the first, ``t`` (the values held at the start count as sent at
+        0)."""
+        k = st.sent - 1
+        newest = int(st.newest[k]) if k >= 0 else -1
+        return k * self.dt if newest < 0 else (k - newest) * self.dt
 
     def schedule(self, n_steps: int) -> tuple[np.ndarray, np.ndarray, LinkState]:
-        """What `step` delivers at each of ``n_steps`` samples, whatever the packets hold (the
-        network's draws do not depend on them): ``deliver`` (n_steps,) int64, the sequence
-        number (= sample) of the packet delivered, −1 none (hold) or −2 zeros; ``age`` (n_steps,)
-        (`age`); and the final state (for `summary`). The compiled engine runs on it."""
-        st = self.init()
-        deliver = np.empty(n_steps, dtype=np.int64)
-        age = np.empty(n_steps)
-        for k in range(n_steps):
-            t = k * self.dt
-            st, got = self.step(st, t, np.array([k + 1.0]))
-            # a zero-filled packet carries sequence 0: −2
-            deliver[k] = -1 if got is None else (-2 if got[0] == 0.0 else int(got[0]) - 1)
-            age[k] = self.age(st, t)
-        return deliver, age, st
+        """What `step` delivers at each of ``n_steps`` samples, whatever the packets hold:
+        ``deliver`` (n_steps,) int64 (`plan`), ``age`` (n_steps,) (`age`) and the final state
+        (for `summary`). The compiled engine runs on it."""
+        st = LinkState(sent=int(n_steps))
+        self._extend(st, int(n_steps))
+        k = np.arange(n_steps)
+        age = np.where(st.newest >= 0, (k - st.newest) * self.dt, k * self.dt)
+        return st.deliver.copy(), age, st
 
     def log(self, st: LinkState, upto: int | None = None) -> dict[str, np.ndarray]:
-        """The packet log (one entry per packet: ``seq``, ``t_send``, ``t_arrive`` (NaN: lost or
-        late), ``lost``, ``late``, ``reordered``) and ``age`` per sample; with ``upto``, of the
-        first ``upto`` samples only (one found stale after them still counts as reordered)."""
+        """The packet log of the samples stepped (the first ``upto`` only, when given): one
+        entry per packet (``seq``, ``t_send``, ``t_arrive`` (NaN: lost or late), ``lost``,
+        ``late``, ``reordered``: dropped as stale by then) and ``age`` per sample (s; NaN before
+        the first delivery)."""
         k = st.sent if upto is None else min(int(upto), st.sent)
-        log = {"seq": np.arange(k), "t_send": np.array(st.t_send[:k]),
-               "t_arrive": np.array(st.t_arrive[:k]), "lost": np.array(st.lost[:k], dtype=bool),
-               "late": np.array(st.late[:k], dtype=bool),
-               "reordered": np.array(st.reordered[:k], dtype=bool), "age": np.array(st.age[:k])}
-        return log
+        seq = np.arange(k)
+        newest = st.newest[:k]
+        age = np.where(newest >= 0, (seq - newest) * self.dt, np.nan)
+        stale = st.stale[:k]
+        return {"seq": seq, "t_send": seq * self.dt, "t_arrive": st.t_arrive[:k].copy(),
+                "lost": st.lost[:k].copy(), "late": st.late[:k].copy(),
+                "reordered": (stale >= 0) & (stale < k), "age": age}
 
     def summary(self, st: LinkState, upto: int | None = None) -> dict[str, Any]:
         """Counts and ages of a run (of its first ``upto`` samples), for ``metrics.json``'s
@@ -219,4 +267,4 @@ class NetworkChannel:
 
 
 __all__ = ["JITTER_MODELS", "LOSS_MODELS", "MISSING", "ORDERS", "SPAWN_KEYS", "Link",
-           "LinkState", "NetworkChannel", "zero_like"]
+           "LinkState", "NetworkChannel", "plan", "zero_like"]

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..simulation.runner import check_oscillation
 from ..simulation.trajectory import Trajectory
 
 ERRORS = {
@@ -89,7 +90,15 @@ def channel_metrics(traj: Trajectory) -> dict[str, Any] | None:
     method = _method(traj)
     if traj.channel is None and method == "none":
         return None
-    return {"method": method, **(traj.channel or {}), **books}
+    return {"method": method, "stable": stable(traj), **(traj.channel or {}), **books}
+
+
+def stable(traj: Trajectory, window: float = 1.0, limit: float = 0.01) -> bool:
+    """The stated stability rule (README, Delay): the run did not diverge and its slave does
+    not still oscillate at the end (`simulation.runner.check_oscillation`: speed RMS over the
+    final ``window`` s at most ``limit`` of its peak)."""
+    return (traj.status != "diverged" and traj.n_steps > 0
+            and check_oscillation(traj.t, traj.v_s, window, limit) is None)
 
 
 def _method(traj: Trajectory) -> str:

@@ -1,0 +1,225 @@
+"""The packet network as first written (a heap of packets in flight, stepped in Python): the
+second implementation the tests hold `teleobs.channel.network.plan` to. Not used by teleobs.
+
+A packet network, one direction: delay, jitter, loss, ordering, a play-out buffer, and what the
+receiver does in a period without a new packet. Seeded, stepped once per sample.
+
+Each sample the sender puts in one packet (sequence number ``seq``, sent at ``t``):
+
+1. **loss**: ``bernoulli`` (each packet lost with probability ``loss``) or
+   ``gilbert-elliott`` (a two-state chain, Bad loses every packet, Good none; the chain is
+   stepped once a packet: Bad → Good with probability ``1 / burst_length``, Good → Bad with
+   ``loss / ((1 − loss) · burst_length)``, so that the mean loss is ``loss`` and the mean burst
+   ``burst_length`` packets);
+2. **delay**: ``delay`` plus jitter, ``uniform`` on ``[−jitter, +jitter]`` or ``normal`` with
+   σ = ``jitter`` truncated at ±3σ; never below 0;
+3. **order**: ``fifo``, a packet never arrives before an earlier one (the queue adds the
+   delay), or ``allow`` (a packet may overtake);
+4. **buffer** (s, 0 = none): a play-out buffer hands each packet over at ``t_send + buffer``;
+   one that arrives later counts as late (lost).
+
+A packet arriving in ``(t − dt, t]`` is delivered at sample ``t``. Of those arriving in one
+period, the newest (highest ``seq``) is delivered; one older than a packet already delivered is
+stale: it counts as reordered and is dropped. In a period with nothing delivered the receiver
+holds the last packet (``missing = "hold"``, `step` returns None) or gets zeros (``"zero"``).
+With no delay, jitter, loss or buffer, every packet is delivered at once, unchanged: the ideal
+channel, bit for bit.
+
+Random draws come from a generator of the channel's own (spawned from the run's seed with the
+direction's spawn key), so a channel leaves the sensor's noise and faults as they were.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+#: spawn keys of the two directions' generators (the sensor uses 0 and 1: `engines.generators`)
+SPAWN_KEYS = {"forward": 2, "backward": 3}
+JITTER_MODELS = ("uniform", "normal")
+LOSS_MODELS = ("bernoulli", "gilbert-elliott")
+ORDERS = ("fifo", "allow")
+MISSING = ("hold", "zero")
+
+
+@dataclass(frozen=True)
+class Link:
+    """One direction's network: times in s, ``loss`` a probability (`module docstring`)."""
+
+    delay: float = 0.0
+    jitter: float = 0.0
+    jitter_model: str = "uniform"
+    loss: float = 0.0
+    loss_model: str = "bernoulli"
+    burst_length: float = 1.0
+    order: str = "fifo"
+    buffer: float = 0.0
+    missing: str = "hold"
+
+    @property
+    def ideal(self) -> bool:
+        """Every packet delivered at once: no delay, jitter, loss or buffer."""
+        return self.delay == self.jitter == self.loss == self.buffer == 0.0
+
+
+@dataclass
+class LinkState:
+    """What one direction holds during a run (updated in place by `NetworkChannel.step`)."""
+
+    rng: np.random.Generator
+    bad: bool = False  # the Gilbert–Elliott chain's state
+    sent: int = 0
+    last_arrival: float = -math.inf  # for fifo
+    newest: int = -1  # seq of the newest packet delivered
+    newest_sent: float = math.nan  # its send time
+    flight: list[tuple[float, int, float, Any]] = field(default_factory=list)  # heap
+    # the packet log, one entry per packet sent (arrival NaN: lost or late)
+    t_send: list[float] = field(default_factory=list)
+    t_arrive: list[float] = field(default_factory=list)
+    lost: list[bool] = field(default_factory=list)
+    late: list[bool] = field(default_factory=list)
+    reordered: list[bool] = field(default_factory=list)
+    # per sample: the age of the newest packet delivered so far (s; NaN before the first)
+    age: list[float] = field(default_factory=list)
+
+
+def zero_like(packet: Any) -> Any:
+    """The packet (an array, or a dataclass of arrays) set to zeros (the ``zero`` policy)."""
+    if isinstance(packet, np.ndarray):
+        return np.zeros_like(packet)
+    return dataclasses.replace(packet, **{f.name: np.zeros_like(getattr(packet, f.name))
+                                          for f in dataclasses.fields(packet)})
+
+
+class NetworkChannel:
+    """One direction of a packet network (`Link`), stepped once per sample of ``dt`` s."""
+
+    def __init__(self, link: Link, dt: float, seed: int, direction: str = "forward"):
+        self.link = link
+        self.dt = float(dt)
+        self.seed = int(seed)
+        self.direction = direction
+        # a packet arriving up to this much after a sample time counts as in time for it
+        self._eps = 1e-9 * self.dt
+        ge = link.loss_model == "gilbert-elliott" and link.loss > 0.0
+        self._to_good = 1.0 / link.burst_length if ge else 1.0
+        self._to_bad = link.loss / ((1.0 - link.loss) * link.burst_length) if ge else 0.0
+
+    def init(self) -> LinkState:
+        """A fresh state with the direction's own generator."""
+        key = SPAWN_KEYS[self.direction]
+        return LinkState(np.random.default_rng(np.random.SeedSequence(self.seed,
+                                                                      spawn_key=(key,))))
+
+    def _lost(self, st: LinkState) -> bool:
+        u = st.rng.random()
+        if self.link.loss_model == "gilbert-elliott":
+            st.bad = (u >= self._to_good) if st.bad else (u < self._to_bad)
+            return st.bad
+        return u < self.link.loss
+
+    def _delay(self, st: LinkState) -> float:
+        j = self.link.jitter
+        if j == 0.0:
+            return self.link.delay
+        if self.link.jitter_model == "uniform":
+            z = st.rng.uniform(-1.0, 1.0)
+        else:
+            z = st.rng.standard_normal()
+            while abs(z) > 3.0:  # truncated at ±3σ (redrawn: 0.27% of draws)
+                z = st.rng.standard_normal()
+        return max(self.link.delay + j * z, 0.0)
+
+    def step(self, st: LinkState, t: float, packet: Any) -> tuple[LinkState, Any | None]:
+        """Send ``packet`` at ``t``; return the state and the packet delivered at ``t`` (None:
+        nothing new, hold the last one)."""
+        link = self.link
+        seq = st.sent
+        st.sent += 1
+        lost, late, arrival = self._lost(st), False, math.nan
+        if not lost:
+            arrival = t + self._delay(st)
+            if link.order == "fifo":
+                arrival = max(arrival, st.last_arrival)
+                st.last_arrival = arrival
+            if link.buffer > 0.0:
+                play = t + link.buffer
+                late = arrival > play + self._eps
+                arrival = math.nan if late else play
+        st.t_send.append(t)
+        st.t_arrive.append(arrival)
+        st.lost.append(lost)
+        st.late.append(late)
+        st.reordered.append(False)
+        if not (lost or late):
+            heapq.heappush(st.flight, (arrival, seq, t, packet))
+        delivered = None
+        while st.flight and st.flight[0][0] <= t + self._eps:
+            _, s, sent, p = heapq.heappop(st.flight)
+            if s < st.newest:  # overtaken by a newer packet already delivered
+                st.reordered[s] = True
+                continue
+            st.newest, st.newest_sent, delivered = s, sent, p
+        st.age.append(t - st.newest_sent)
+        if delivered is None and link.missing == "zero" and st.newest >= 0:
+            return st, zero_like(packet)
+        return st, delivered
+
+    def age(self, st: LinkState, t: float) -> float:
+        """The age at ``t`` of the newest packet delivered (s); before the first, ``t`` (the
+        values held at the start count as sent at 0)."""
+        return t if st.newest < 0 else t - st.newest_sent
+
+    def schedule(self, n_steps: int) -> tuple[np.ndarray, np.ndarray, LinkState]:
+        """What `step` delivers at each of ``n_steps`` samples, whatever the packets hold (the
+        network's draws do not depend on them): ``deliver`` (n_steps,) int64, the sequence
+        number (= sample) of the packet delivered, −1 none (hold) or −2 zeros; ``age`` (n_steps,)
+        (`age`); and the final state (for `summary`). The compiled engine runs on it."""
+        st = self.init()
+        deliver = np.empty(n_steps, dtype=np.int64)
+        age = np.empty(n_steps)
+        for k in range(n_steps):
+            t = k * self.dt
+            st, got = self.step(st, t, np.array([k + 1.0]))
+            # a zero-filled packet carries sequence 0: −2
+            deliver[k] = -1 if got is None else (-2 if got[0] == 0.0 else int(got[0]) - 1)
+            age[k] = self.age(st, t)
+        return deliver, age, st
+
+    def log(self, st: LinkState, upto: int | None = None) -> dict[str, np.ndarray]:
+        """The packet log (one entry per packet: ``seq``, ``t_send``, ``t_arrive`` (NaN: lost or
+        late), ``lost``, ``late``, ``reordered``) and ``age`` per sample; with ``upto``, of the
+        first ``upto`` samples only (one found stale after them still counts as reordered)."""
+        k = st.sent if upto is None else min(int(upto), st.sent)
+        log = {"seq": np.arange(k), "t_send": np.array(st.t_send[:k]),
+               "t_arrive": np.array(st.t_arrive[:k]), "lost": np.array(st.lost[:k], dtype=bool),
+               "late": np.array(st.late[:k], dtype=bool),
+               "reordered": np.array(st.reordered[:k], dtype=bool), "age": np.array(st.age[:k])}
+        return log
+
+    def summary(self, st: LinkState, upto: int | None = None) -> dict[str, Any]:
+        """Counts and ages of a run (of its first ``upto`` samples), for ``metrics.json``'s
+        ``channel`` section."""
+        log = self.log(st, upto)
+        arrived = np.isfinite(log["t_arrive"])
+        delay = log["t_arrive"][arrived] - log["t_send"][arrived]
+        age = log["age"][np.isfinite(log["age"])]
+
+        def stats(x: np.ndarray) -> dict[str, float | None]:
+            if x.size == 0:
+                return {"mean": None, "p99": None, "max": None}
+            return {"mean": float(x.mean()), "p99": float(np.percentile(x, 99)),
+                    "max": float(x.max())}
+
+        return {"sent": int(log["seq"].size), "lost": int(log["lost"].sum()),
+                "late": int(log["late"].sum()), "reordered": int(log["reordered"].sum()),
+                "delay_s": stats(delay), "age_s": stats(age)}
+
+
+__all__ = ["JITTER_MODELS", "LOSS_MODELS", "MISSING", "ORDERS", "SPAWN_KEYS", "Link",
+           "LinkState", "NetworkChannel", "zero_like"]
