@@ -1,32 +1,6 @@
 """The packet network as first written (a heap of packets in flight, stepped in Python): the
-second implementation the tests hold `teleobs.channel.network.plan` to. Not used by teleobs.
-
-A packet network, one direction: delay, jitter, loss, ordering, a play-out buffer, and what the
-receiver does in a period without a new packet. Seeded, stepped once per sample.
-
-Each sample the sender puts in one packet (sequence number ``seq``, sent at ``t``):
-
-1. **loss**: ``bernoulli`` (each packet lost with probability ``loss``) or
-   ``gilbert-elliott`` (a two-state chain, Bad loses every packet, Good none; the chain is
-   stepped once a packet: Bad → Good with probability ``1 / burst_length``, Good → Bad with
-   ``loss / ((1 − loss) · burst_length)``, so that the mean loss is ``loss`` and the mean burst
-   ``burst_length`` packets);
-2. **delay**: ``delay`` plus jitter, ``uniform`` on ``[−jitter, +jitter]`` or ``normal`` with
-   σ = ``jitter`` truncated at ±3σ; never below 0;
-3. **order**: ``fifo``, a packet never arrives before an earlier one (the queue adds the
-   delay), or ``allow`` (a packet may overtake);
-4. **buffer** (s, 0 = none): a play-out buffer hands each packet over at ``t_send + buffer``;
-   one that arrives later counts as late (lost).
-
-A packet arriving in ``(t − dt, t]`` is delivered at sample ``t``. Of those arriving in one
-period, the newest (highest ``seq``) is delivered; one older than a packet already delivered is
-stale: it counts as reordered and is dropped. In a period with nothing delivered the receiver
-holds the last packet (``missing = "hold"``, `step` returns None) or gets zeros (``"zero"``).
-With no delay, jitter, loss or buffer, every packet is delivered at once, unchanged: the ideal
-channel, bit for bit.
-
-Random draws come from a generator of the channel's own (spawned from the run's seed with the
-direction's spawn key), so a channel leaves the sensor's noise and faults as they were.
+second implementation the tests hold `teleobs.channel.network.plan` to (its model: that
+module's docstring). Not used by teleobs.
 """
 
 from __future__ import annotations
@@ -39,32 +13,7 @@ from typing import Any
 
 import numpy as np
 
-#: spawn keys of the two directions' generators (the sensor uses 0 and 1: `engines.generators`)
-SPAWN_KEYS = {"forward": 2, "backward": 3}
-JITTER_MODELS = ("uniform", "normal")
-LOSS_MODELS = ("bernoulli", "gilbert-elliott")
-ORDERS = ("fifo", "allow")
-MISSING = ("hold", "zero")
-
-
-@dataclass(frozen=True)
-class Link:
-    """One direction's network: times in s, ``loss`` a probability (`module docstring`)."""
-
-    delay: float = 0.0
-    jitter: float = 0.0
-    jitter_model: str = "uniform"
-    loss: float = 0.0
-    loss_model: str = "bernoulli"
-    burst_length: float = 1.0
-    order: str = "fifo"
-    buffer: float = 0.0
-    missing: str = "hold"
-
-    @property
-    def ideal(self) -> bool:
-        """Every packet delivered at once: no delay, jitter, loss or buffer."""
-        return self.delay == self.jitter == self.loss == self.buffer == 0.0
+from teleobs.channel.network import SPAWN_KEYS, Link
 
 
 @dataclass
@@ -219,7 +168,3 @@ class NetworkChannel:
         return {"sent": int(log["seq"].size), "lost": int(log["lost"].sum()),
                 "late": int(log["late"].sum()), "reordered": int(log["reordered"].sum()),
                 "delay_s": stats(delay), "age_s": stats(age)}
-
-
-__all__ = ["JITTER_MODELS", "LOSS_MODELS", "MISSING", "ORDERS", "SPAWN_KEYS", "Link",
-           "LinkState", "NetworkChannel", "zero_like"]
