@@ -29,7 +29,11 @@ from teleobs.simulation import Trajectory, simulate
 
 DURATION, FPS = 0.3, 10
 SIZE = (int(FIGSIZE[0] * FRAME_DPI), int(FIGSIZE[1] * FRAME_DPI))  # (width, height) px
-CASES = [(pid, obs) for pid in preset_ids() for obs in ("eaob", "nicosia")]
+# the delay presets differ from one another in the channel only: one case per method
+CASES = [(pid, obs) for pid in preset_ids() if not pid.startswith("delay/")
+         for obs in ("eaob", "nicosia")] + [("delay/intercontinental-none", "eaob"),
+                                            ("delay/geo-wave", "eaob"),
+                                            ("delay/intercontinental-tdpa", "nicosia")]
 CRIMSON = np.array([220, 20, 60])  # style.DIVERGED
 
 

@@ -45,7 +45,15 @@ def test_csv_columns(small):
     assert len(cells) == len(summary) == 6
     runs = delay.read_runs(d)
     # the summary is the aggregation of the runs
-    assert delay.summarise(runs) == pytest.approx(summary, nan_ok=True)
+    again = delay.summarise(runs)
+    assert len(again) == len(summary)
+    for a, b in zip(again, summary, strict=True):
+        assert a.keys() == b.keys()
+        for key in a:
+            if isinstance(b[key], float):
+                assert a[key] == pytest.approx(b[key], nan_ok=True), key
+            else:
+                assert a[key] == b[key], key
 
 
 def _run(status="ok", stable=True, **kw):

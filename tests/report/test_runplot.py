@@ -10,7 +10,11 @@ from teleobs.report import runplot, style
 from teleobs.scenarios import load_scenario, preset_ids
 from teleobs.simulation import Trajectory, simulate
 
-CASES = [(pid, obs) for pid in preset_ids() for obs in ("eaob", "nicosia")]
+# the delay presets differ from one another in the channel only: one case per method
+CASES = [(pid, obs) for pid in preset_ids() if not pid.startswith("delay/")
+         for obs in ("eaob", "nicosia")] + [("delay/intercontinental-none", "eaob"),
+                                            ("delay/geo-wave", "eaob"),
+                                            ("delay/intercontinental-tdpa", "nicosia")]
 
 
 def _check_outputs(out, traj):
