@@ -135,3 +135,52 @@ def test_an_interruption_inside_an_import_while_parsing(monkeypatch, capsys):
     assert cli.main(["sweep", "paper/nominal", "--seeds", "1", "--jobs", "1", "--out",
                      "never-made"]) == 130
     assert capsys.readouterr().err == "teleobs: interrupted; nothing was written\n"
+
+
+def test_an_interruption_wrapped_by_the_compiler_is_an_interruption(monkeypatch, capsys):
+    """numba's compiler turns what it catches into its own error: one caused by the
+    KeyboardInterrupt still exits 130 with one line; any other error still raises."""
+    import pytest
+
+    import teleobs.cli as cli
+
+    def compiling(*_):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise RuntimeError("Failed in nopython mode pipeline") from exc
+
+    monkeypatch.setattr(cli, "_command", compiling)
+    assert cli.main(["list"]) == 130
+    assert capsys.readouterr().err == "teleobs: interrupted; nothing was written\n"
+
+    def bug(*_):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "_command", bug)
+    with pytest.raises(RuntimeError, match="a bug"):
+        cli.main(["list"])
+
+
+def test_a_swallowed_interruption_moves_nothing_into_place(tmp_path, monkeypatch, capsys):
+    """A signal whose KeyboardInterrupt Python printed and dropped (it landed in a __del__)
+    leaves only the handler's flag: the run's output is not moved into place, exit 130."""
+    import teleobs.cli as cli
+    from teleobs import _signals
+
+    real = cli.simulate
+
+    def swallowed(*args, **kwargs):
+        traj = real(*args, **kwargs)
+        _signals._state["raised"] = True  # the handler ran; its raise was lost
+        return traj
+
+    monkeypatch.setattr(cli, "simulate", swallowed)
+    out = tmp_path / "r"
+    assert cli.main(["run", "paper/nominal", "--set", "duration=0.05", "--out", str(out)]) == 130
+    assert "teleobs: interrupted; nothing was written" in capsys.readouterr().err
+    assert not out.exists() and _leftovers(tmp_path, "r") == []
+    # the flag is forgotten after the command: the next one runs
+    monkeypatch.setattr(cli, "simulate", real)
+    assert cli.main(["run", "paper/nominal", "--set", "duration=0.05", "--out",
+                     str(tmp_path / "r2")]) == 0

@@ -397,6 +397,7 @@ class Output:
         when the output appeared or changed while teleobs was running."""
         if self._finished:
             return self.result or self.real
+        _signals.check()  # an interruption that was swallowed on the way: nothing moves
         self._finished = True
         try:
             if check_path(self.raw, self.flag) != self.real:

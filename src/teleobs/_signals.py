@@ -27,6 +27,14 @@ def _handler(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+def check() -> None:
+    """Raise the interruption now if one arrived whose `KeyboardInterrupt` was lost: raised
+    inside a ``__del__`` or a callback, Python prints it and goes on, and the flag set by the
+    handler is all that is left (called before an output is moved into place)."""
+    if _state["raised"]:
+        raise KeyboardInterrupt
+
+
 def install() -> Callable[[], None]:
     """Raise `KeyboardInterrupt` at the first SIGINT or SIGTERM and ignore any later one;
     returns a function that puts the previous handlers back (and forgets the interruption,

@@ -435,7 +435,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # before the command started
         print("teleobs: interrupted; nothing was written", file=sys.stderr)
         return 130
-    except ImportError as exc:
+    except Exception as exc:  # an error caused by an interruption (see `_interrupted`)
         if not _interrupted(exc):
             raise
         print("teleobs: interrupted; nothing was written", file=sys.stderr)
@@ -445,8 +445,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _interrupted(exc: BaseException) -> bool:
-    """An error raised because an interruption landed inside an import (a C extension's
-    initialisation then fails with ImportError, the KeyboardInterrupt as its cause)."""
+    """An error raised because an interruption landed inside code that wraps what it catches:
+    an import (a C extension's initialisation fails with ImportError) or numba's compiler (its
+    own error), the KeyboardInterrupt as its cause or context."""
     seen: BaseException | None = exc
     while seen is not None:
         if isinstance(seen, KeyboardInterrupt):
@@ -475,11 +476,6 @@ def _dispatch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("teleobs: interrupted; nothing was written", file=sys.stderr)
         return 130
-    except ImportError as exc:  # an optional extra missing is told before; this is a bug
-        if not _interrupted(exc):
-            raise
-        print("teleobs: interrupted; nothing was written", file=sys.stderr)
-        return 130
     except StdoutError as exc:
         # e.g. `> /dev/full`; whatever the command wrote to files is in place
         print(f"teleobs: error: standard output: cannot write: {exc}", file=sys.stderr)
@@ -489,6 +485,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         # the reader (e.g. `| head`) went away: no traceback, and none at interpreter exit
         silence_stdout()
         return 1
+    except Exception as exc:  # a bug, unless an interruption caused it (`_interrupted`)
+        if not _interrupted(exc):
+            raise
+        print("teleobs: interrupted; nothing was written", file=sys.stderr)
+        return 130
 
 
 def _command(args: argparse.Namespace) -> int:
