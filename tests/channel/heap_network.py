@@ -150,21 +150,3 @@ class NetworkChannel:
                "late": np.array(st.late[:k], dtype=bool),
                "reordered": np.array(st.reordered[:k], dtype=bool), "age": np.array(st.age[:k])}
         return log
-
-    def summary(self, st: LinkState, upto: int | None = None) -> dict[str, Any]:
-        """Counts and ages of a run (of its first ``upto`` samples), for ``metrics.json``'s
-        ``channel`` section."""
-        log = self.log(st, upto)
-        arrived = np.isfinite(log["t_arrive"])
-        delay = log["t_arrive"][arrived] - log["t_send"][arrived]
-        age = log["age"][np.isfinite(log["age"])]
-
-        def stats(x: np.ndarray) -> dict[str, float | None]:
-            if x.size == 0:
-                return {"mean": None, "p99": None, "max": None}
-            return {"mean": float(x.mean()), "p99": float(np.percentile(x, 99)),
-                    "max": float(x.max())}
-
-        return {"sent": int(log["seq"].size), "lost": int(log["lost"].sum()),
-                "late": int(log["late"].sum()), "reordered": int(log["reordered"].sum()),
-                "delay_s": stats(delay), "age_s": stats(age)}
