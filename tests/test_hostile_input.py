@@ -320,6 +320,19 @@ CASES = {
     "negative damper limit": (_set("channel.max_damping=-1"), "channel.max_damping"),
     # the ESO and the joint-torque to force map
     "EAOB order 4": (_set("eaob.order=4"), "eaob.order = 4: must be 1, 2 or 3"),
+    "zero UKF spread": (_set("ukf.alpha=0"), "ukf.alpha"),
+    "negative UKF beta": (_set("ukf.beta=-1"), "ukf.beta"),
+    "UKF kappa that leaves no spread": (_set("observer=eaob-ukf", "ukf.kappa=-9"),
+                                        "ukf.kappa = -9"),
+    "UKF of order 2": (_set("observer=eaob-ukf", "eaob.order=2"), "eaob.order = 2"),
+    "UKF with a singular prior": (
+        _set("observer=eaob-ukf", "eaob.slave.P0=[1e-4,1e-4,1e-4,1e-4,5,5,5,0]"),
+        "eaob.slave.P0"),
+    "unknown EAOB form": (_set("eaob.form=cholesky"), "eaob.form = 'cholesky': expected one of"),
+    "square root of a singular prior": (
+        _set("eaob.form=sqrt", "eaob.master.P0=[1e-4,1e-4,1e-4,1e-4,5,5,0,5]"),
+        "eaob.master.P0 = (0.0001, 0.0001, 0.0001, 0.0001, 5.0, 5.0, 0.0, 5.0): eaob.form = 'sqrt' "
+        "needs it positive definite"),
     "ESO order 3": (_set("eso.order=3"), "eso.order = 3: must be 1 or 2"),
     "zero ESO bandwidth": (_set("eso.bandwidth=0"), "eso.bandwidth"),
     "no ESO substeps": (_set("eso.substeps=0"), "eso.substeps"),

@@ -101,5 +101,43 @@ def cholesky_solve(L, b, k):
         b[i] = e / L[i, i]
 
 
-__all__ = ["all_finite", "cholesky", "cholesky_solve", "forward_solve", "mtv", "mv",
-           "symmetrise"]
+@njit(inline="always")
+def lower_triangularise(A, rows, cols, pivots, v):
+    """Right-multiply ``A`` (rows × cols) by an orthogonal matrix so that its first ``pivots``
+    rows are lower triangular with a non-negative diagonal (``A[i, j] = 0`` for ``i < j``,
+    ``i < pivots``): one Householder reflection a row, on columns ``i … cols−1``, applied to
+    rows ``i …`` (the rows above are zero there). ``v`` (cols,) work. The square-root filter's
+    array algorithm: ``A Aᵀ`` is unchanged (Golub & Van Loan 2013, §5.1)."""
+    for i in range(pivots):
+        norm = 0.0
+        for j in range(i, cols):
+            norm += A[i, j] * A[i, j]
+        norm = math.sqrt(norm)
+        if norm == 0.0:
+            continue
+        # v = a + sign(aᵢ)‖a‖ eᵢ takes row i's segment to −sign(aᵢ)‖a‖ eᵢ without cancellation
+        alpha = -norm if A[i, i] >= 0.0 else norm
+        vv = 0.0
+        for j in range(i, cols):
+            v[j] = A[i, j]
+        v[i] -= alpha
+        for j in range(i, cols):
+            vv += v[j] * v[j]
+        beta = 2.0 / vv
+        for r in range(i, rows):
+            acc = 0.0
+            for j in range(i, cols):
+                acc += A[r, j] * v[j]
+            acc *= beta
+            for j in range(i, cols):
+                A[r, j] -= acc * v[j]
+        # a column's sign is free (orthogonal): make the diagonal positive
+        if alpha < 0.0:
+            for r in range(i, rows):
+                A[r, i] = -A[r, i]
+        for j in range(i + 1, cols):
+            A[i, j] = 0.0
+
+
+__all__ = ["all_finite", "cholesky", "cholesky_solve", "forward_solve", "lower_triangularise",
+           "mtv", "mv", "symmetrise"]

@@ -6,6 +6,12 @@ numbers are reported. The 8-state model is the EAOB of ``paper/both`` (slave sid
 - ``eaob_step_us``: one EAOB predict+correct, the compiled driver of both engines on the
   closed-form arm (`observers.eaob_kernels.eaob_step_closed_form`) called from Python,
   continuous–discrete form as in the presets.
+- ``eaob_sqrt_step_us``: the same step in square-root form (`eaob.form = "sqrt"`,
+  `observers.eaob_kernels.eaob_step_sqrt_closed_form`: the factor carried, the array update),
+  and ``sqrt_vs_eaob`` its ratio to ``eaob_step_us``.
+- ``ukf_step_us``: one step of the unscented EAOB (``eaob-ukf``: 17 sigma points each
+  integrated over the sample, their moments, the unscented update; compiled,
+  `observers.ukf_kernels.ukf_step`) on the same arm, and ``ukf_vs_eaob`` its ratio.
 - ``eso_step_us``: one ESO step (`observers.eso`: integrate and estimate, S = 1, compiled,
   the drivers of both engines) on the same arm, and ``eso_vs_eaob`` its ratio to
   ``eaob_step_us``.
@@ -47,10 +53,11 @@ from ._files import OutputFile
 from ._jit import njit
 from ._types import as_matrix
 from .observers import ExtendedActiveObserver
-from .observers.eaob_kernels import CD_EKF, eaob_step_closed_form
+from .observers.eaob_kernels import CD_EKF, eaob_step_closed_form, eaob_step_sqrt_closed_form
 from .observers.eso import eso_estimate, eso_step, eso_work
 from .observers.momentum import momentum_step, momentum_work, velocity_difference
 from .observers.sta import sta_step, sta_torque, sta_work
+from .observers.ukf_kernels import ukf_step, ukf_work
 from .scenarios import load_scenario
 from .simulation import simulate
 from .simulation.build import build_model, build_observer
@@ -58,8 +65,9 @@ from .simulation.build import build_model, build_observer
 PRESET = "paper/both"
 
 
-def _eaob_call(sc: Any) -> Any:
-    """A call of the compiled EAOB step on the slave of ``sc``, in place on its own state."""
+def _eaob_call(sc: Any, sqrt: bool = False) -> Any:
+    """A call of the compiled EAOB step on the slave of ``sc``, in place on its own state
+    (``sqrt``: the square-root form's, on the factor of the same prior)."""
     e = sc.eaob.slave
     Q, R = as_matrix(e.Q), as_matrix(e.R)
     geo = np.array([*sc.robot.link_lengths, *sc.robot.gravity], dtype=float)
@@ -68,6 +76,17 @@ def _eaob_call(sc: Any) -> Any:
     tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
     R_d, R_inv = R / sc.dt, np.linalg.inv(R)
     dt, sub = sc.dt, sc.eaob.substeps
+    if sqrt:
+        obs: Any = build_observer(load_scenario(PRESET, {"eaob.form": "sqrt"}),
+                                  build_model(sc), "slave")
+        S, B, Rh = np.linalg.cholesky(P), obs.B, obs.Rh
+
+        def call_sqrt() -> int:
+            return eaob_step_sqrt_closed_form(geo, x, S, dt, tau, y, -1.0, 1, Q, B, Rh, R_d,
+                                              R_inv, CD_EKF, sub, np.inf)
+
+        call_sqrt()
+        return call_sqrt
 
     def call() -> int:
         return eaob_step_closed_form(geo, x, P, dt, tau, y, -1.0, 1, Q, R_d, R_inv, CD_EKF,
@@ -87,9 +106,27 @@ def _median_us(fn: Any, calls: int, batches: int) -> float:
     return statistics.median(per)
 
 
-def bench_eaob(sc: Any, calls: int, batches: int) -> float:
-    """Median µs of one compiled EAOB step."""
-    return _median_us(_eaob_call(sc), calls, batches)
+def bench_ukf(calls: int, batches: int) -> float:
+    """Median µs of one compiled unscented-EAOB step (the slave of ``paper/both``)."""
+    sc = load_scenario(PRESET, {"observer": "eaob-ukf"})
+    obs: Any = build_observer(sc, build_model(sc), "slave")
+    st = obs.init(np.array([0.6, 0.3]), np.array([0.1, -0.1]))
+    z, P = st.z.copy(), st.P.copy()
+    tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
+    args = (obs.model.params, z, P, sc.dt, tau, y, -1.0, obs.n, obs.m, obs.p, obs.logmask,
+            obs.Qd, obs.before, obs.R_d, obs.Wm, obs.Wc, obs.gamma, sc.eaob.substeps, np.inf)
+    work = ukf_work(obs.n, obs.p, obs.nx)
+
+    def call() -> int:
+        return ukf_step(*args, work)
+
+    call()
+    return _median_us(call, calls, batches)
+
+
+def bench_eaob(sc: Any, calls: int, batches: int, sqrt: bool = False) -> float:
+    """Median µs of one compiled EAOB step (``sqrt``: in square-root form)."""
+    return _median_us(_eaob_call(sc, sqrt), calls, batches)
 
 
 @njit
@@ -293,6 +330,10 @@ def run(quick: bool = False) -> dict[str, Any]:
     sc = load_scenario(PRESET)
     calls, batches = (200, 3) if quick else (2000, 15)
     out: dict[str, Any] = {"eaob_step_us": bench_eaob(sc, calls, batches)}
+    out["eaob_sqrt_step_us"] = bench_eaob(sc, calls, batches, sqrt=True)
+    out["sqrt_vs_eaob"] = out["eaob_sqrt_step_us"] / out["eaob_step_us"]
+    out["ukf_step_us"] = bench_ukf(calls, batches)
+    out["ukf_vs_eaob"] = out["ukf_step_us"] / out["eaob_step_us"]
     out["eso_step_us"] = bench_eso(calls, batches)
     out["eso_vs_eaob"] = out["eso_step_us"] / out["eaob_step_us"]
     out["momentum_step_us"] = bench_momentum(calls, batches)

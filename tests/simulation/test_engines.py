@@ -16,6 +16,7 @@ from teleobs.record import NAMES
 from teleobs.scenarios import preset_ids
 from teleobs.simulation import EngineError, build
 from teleobs.simulation import compiled as compiled_loop
+from teleobs.simulation.compiled import OBSERVERS as COMPILED
 
 GOLDEN = Path(__file__).parents[1] / "data" / "golden"
 PAPER = [pid for pid in preset_ids() if pid.startswith("paper/")]
@@ -71,8 +72,10 @@ def test_golden_outputs_are_reproduced(path, engine):
 # The "discrete" form on the noise-free presets amplifies round-off (its gains are huge): a
 # looser bound and, on paper/nominal, a shorter horizon.
 LOOSE = {("paper/nominal", "discrete"): (0.15, 1e-7), ("paper/params", "discrete"): (1.0, 1e-6)}
+#: every observer the compiled loop has a kernel for (the others are refused: `test_refusals`)
 CASES = [(pid, "eaob", d) for pid in PAPER for d in DISCRETISATIONS] + [
-    (pid, obs, "cd-ekf") for pid in PAPER for obs in OBSERVERS if obs != "eaob"]
+    (pid, obs, "cd-ekf") for pid in PAPER for obs in OBSERVERS
+    if obs != "eaob" and obs in COMPILED]
 
 
 def _agree(fast, ref, tol):
@@ -152,6 +155,11 @@ def test_fast_refuses_what_it_does_not_support():
         simulate(paper, system=build(paper), engine="fast")
     with pytest.raises(EngineError, match="unknown engine 'gpu'"):
         simulate(paper, engine="gpu")
+    # an observer without a kernel there: the unscented EAOB
+    ukf = load_scenario("paper/both", {"duration": 0.01, "observer": "eaob-ukf"})
+    with pytest.raises(EngineError, match="observer 'eaob-ukf' has no kernel in the compiled"):
+        simulate(ukf, engine="fast")
+    assert simulate(ukf).engine == "reference"
 
 
 WITHOUT_NUMBA = """

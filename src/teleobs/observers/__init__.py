@@ -21,15 +21,17 @@ from .eso import EsoObserver, EsoSettings, EsoState
 from .momentum import MomentumObserver, MomentumSettings, MomentumState
 from .nicosia import NicosiaObserver, NicosiaSettings, NicosiaState, damped_inverse_transpose
 from .sta import StaObserver, StaSettings, StaState
+from .ukf import UkfSettings, UkfState, UnscentedEaob
 
 OBSERVERS: dict[str, Any] = {"eaob": ExtendedActiveObserver, "nicosia": NicosiaObserver,
                              "eso": EsoObserver, "momentum": MomentumObserver,
-                             "sta": StaObserver}
+                             "sta": StaObserver, "eaob-ukf": UnscentedEaob}
 
 __all__ = [
     "DISCRETISATIONS", "OBSERVERS", "EaobSettings", "EaobState", "EsoObserver", "EsoSettings",
     "EsoState", "ExtendedActiveObserver",
     "ForceEstimate", "ForceObserver", "Measurement", "MomentumObserver", "MomentumSettings",
     "MomentumState", "NicosiaObserver", "NicosiaSettings", "NicosiaState", "StaObserver",
-    "StaSettings", "StaState", "check_observer", "damped_inverse_transpose", "gate_threshold",
+    "StaSettings", "StaState", "UkfSettings", "UkfState", "UnscentedEaob", "check_observer",
+    "damped_inverse_transpose", "gate_threshold",
 ]

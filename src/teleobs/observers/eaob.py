@@ -66,10 +66,19 @@ from .._types import Matrix, Vector, as_matrix, check_shapes
 from ..model import ManipulatorModel, driver_for
 from ..model.base import is_closed_form
 from .base import USED, ForceEstimate, Measurement
-from .eaob_kernels import eaob_step, eaob_step_closed_form, eaob_work
+from .eaob_kernels import (
+    eaob_step,
+    eaob_step_closed_form,
+    eaob_step_sqrt,
+    eaob_step_sqrt_closed_form,
+    eaob_work,
+    sqrt_work,
+)
 from .force_chain import ORDERS, chain_size, chain_states, expand
 
 DISCRETISATIONS = ("kalman-bucy", "cd-ekf", "discrete")  # codes of `eaob_kernels`
+#: how the covariance is carried: ``P`` itself, or its Cholesky factor (`eaob_step_sqrt`)
+FORMS = ("standard", "sqrt")
 
 
 def gate_threshold(probability: float, n: int) -> float:
@@ -86,7 +95,9 @@ class EaobSettings:
     largest normalised innovation squared a sample may have to be used (``inf``: no gate);
     ``order`` the active state's ``S``: for ``S > 1`` ``Q``'s force block is the intensity of
     the force's ``S``-th derivative and each derivative's prior is ``P0``'s force block
-    (`force_chain.expand`)."""
+    (`force_chain.expand`); ``form`` the covariance's (`FORMS`): ``"sqrt"`` carries its
+    Cholesky factor ``S`` (``P = S Sᵀ``, kept positive definite by construction; needs a
+    positive-definite ``P0``)."""
 
     Q: Matrix
     R: Matrix
@@ -98,15 +109,19 @@ class EaobSettings:
     substeps: int = 4
     gate: float = math.inf
     order: int = 1
+    form: str = "standard"
 
 
 @dataclass(frozen=True, slots=True)
 class EaobState:
-    """Time ``t`` (s) of the estimate, mean ``x`` (nx,) and covariance ``P`` (nx, nx)."""
+    """Time ``t`` (s) of the estimate, mean ``x`` (nx,) and covariance ``P`` (nx, nx); in the
+    square-root form also ``S``, the lower-triangular factor the filter carries
+    (``P = S Sᵀ``)."""
 
     t: float
     x: Vector
     P: Matrix
+    S: Matrix | None = None
 
 
 class ExtendedActiveObserver:
@@ -131,6 +146,9 @@ class ExtendedActiveObserver:
         if settings.order not in ORDERS:
             raise ValueError(f"EAOB order {settings.order!r}: must be one of "
                              f"{', '.join(map(str, ORDERS))}")
+        if settings.form not in FORMS:
+            raise ValueError(f"unknown EAOB form {settings.form!r}; choose one of "
+                             f"{', '.join(FORMS)}")
         self.model = model
         self.settings = settings
         self.force_sign = float(force_sign)
@@ -151,7 +169,25 @@ class ExtendedActiveObserver:
                        n, m, p, self.order, settings.dt, settings.discretisation == "discrete")
         self.Q, self.P0 = np.ascontiguousarray(Q), np.ascontiguousarray(P0)
         self._closed_form = is_closed_form(model)
-        self._step = eaob_step_closed_form if self._closed_form else driver_for(eaob_step, model)
+        self.sqrt = settings.form == "sqrt"
+        if self.sqrt:
+            self._sqrt_factors()
+            kernels = (eaob_step_sqrt_closed_form, eaob_step_sqrt)
+        else:
+            kernels = (eaob_step_closed_form, eaob_step)
+        self._step = kernels[0] if self._closed_form else driver_for(kernels[1], model)
+
+    def _sqrt_factors(self) -> None:
+        """The square-root form's constant factors: ``S0`` of ``P0``, ``R½`` of ``R_d`` (lower
+        triangular) and ``B`` with ``B Bᵀ = Q`` (any square root: ``Q`` may be singular)."""
+        try:
+            self.S0: Matrix = np.linalg.cholesky(self.P0).astype(float)
+        except np.linalg.LinAlgError:
+            raise ValueError("EAOB form 'sqrt': P0 must be positive definite (it carries P0's "
+                             "Cholesky factor; a frozen state needs form 'standard')") from None
+        self.Rh: Matrix = np.linalg.cholesky(self.R_d).astype(float)
+        lam, V = np.linalg.eigh(self.Q)
+        self.B = np.ascontiguousarray(V * np.sqrt(np.clip(lam, 0.0, None)))
 
     @classmethod
     def from_scenario(cls, sc: Any, model: ManipulatorModel, side: str,
@@ -164,7 +200,7 @@ class ExtendedActiveObserver:
             theta0=sc.model.theta_scale * np.array(sc.robot.theta, dtype=float),
             f0=np.array(cfg.f0, dtype=float), dt=sc.dt, discretisation=sc.eaob.discretisation,
             substeps=sc.eaob.substeps, gate=gate_threshold(sc.eaob.gate, model.nq),
-            order=sc.eaob.order)
+            order=sc.eaob.order, form=sc.eaob.form)
         return cls(model, settings, force_sign)
 
     def split(self, x: Vector) -> tuple[Vector, Vector, Vector, Vector]:
@@ -211,6 +247,8 @@ class ExtendedActiveObserver:
         st = self.settings
         chain = np.zeros((self.order - 1) * self.m)
         x = np.concatenate((q0, v0, st.f0, st.theta0, chain)).astype(float)
+        if self.sqrt:
+            return EaobState(t0, x, self.P0.copy(), self.S0.copy())
         return EaobState(t0, x, self.P0.copy())
 
     def step(self, state: EaobState, meas: Measurement) -> tuple[EaobState, ForceEstimate]:
@@ -220,17 +258,29 @@ class ExtendedActiveObserver:
         only."""
         st = self.settings
         x = np.array(state.x, dtype=float)  # new, contiguous: the driver works in place
-        P = np.array(state.P, dtype=float)
+        # the square-root form works on S (from P if the state has none), the standard on P
+        if self.sqrt:
+            P = np.array(np.linalg.cholesky(state.P) if state.S is None else state.S,
+                         dtype=float)
+        else:
+            P = np.array(state.P, dtype=float)
         tau = np.ascontiguousarray(meas.tau, dtype=float)
         y = np.ascontiguousarray(meas.q, dtype=float)
         args = (self.model.params, x, P, float(meas.t - state.t), tau, y, self.force_sign)
-        tail = (self.Q, self.R_d, self.R_inv, self.code, int(st.substeps), float(st.gate))
+        noise = (self.Q, self.B, self.Rh) if self.sqrt else (self.Q,)
+        tail = (*noise, self.R_d, self.R_inv, self.code, int(st.substeps), float(st.gate))
         if self._closed_form:
             sample = self._step(*args, self.order, *tail)
         else:
+            work = sqrt_work if self.sqrt else eaob_work
             sample = self._step(*args, self.n, self.m, self.nx, self.order, *tail,
-                                eaob_work(self.n, self.nx))
-        return EaobState(meas.t, x, P), self.estimate(x, tau, int(sample))
+                                work(self.n, self.nx))
+        if self.sqrt:
+            PP = P @ P.T
+            new = EaobState(meas.t, x, 0.5 * (PP + PP.T), P)
+        else:
+            new = EaobState(meas.t, x, P)
+        return new, self.estimate(x, tau, int(sample))
 
     def estimate(self, x: Vector, tau: Vector, sample: int = USED) -> ForceEstimate:
         """The named estimate of state ``x``; ``a`` is the model acceleration under ``tau``;
@@ -241,5 +291,5 @@ class ExtendedActiveObserver:
         return ForceEstimate(q=q, v=v, a=a, f=f, theta=theta, sample=sample)
 
 
-__all__ = ["DISCRETISATIONS", "EaobSettings", "EaobState", "ExtendedActiveObserver",
+__all__ = ["DISCRETISATIONS", "FORMS", "EaobSettings", "EaobState", "ExtendedActiveObserver",
            "gate_threshold"]

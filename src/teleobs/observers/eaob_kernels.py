@@ -19,7 +19,16 @@ from .._linalg import all_finite, symmetrise
 from ..model.planar2r_kernels import N_TASK, N_THETA, NQ, force_rows
 from ..plant.integrators import NODES, rk4_combine, rk4_point
 from .base import MISSING, REJECTED, USED
-from .ekf_kernels import cov_derivative, joseph_correct, nis
+from .ekf_kernels import (
+    cov_derivative,
+    factor_add_noise,
+    factor_derivative,
+    factor_product,
+    joseph_correct,
+    nis,
+    sqrt_commit,
+    sqrt_innovation,
+)
 from .force_chain import chain_drift
 
 #: `EaobSettings.discretisation` codes, in the order of `eaob.DISCRETISATIONS`
@@ -114,5 +123,80 @@ def eaob_step_chain(geo, x, P, dt, tau, y, sign, order, Q, R_d, Rinv, disc, subs
                      disc, substeps, gate, work)
 
 
+# -- the square-root form (`eaob.form = "sqrt"`) ---------------------------------------------
+
+
+@njit
+def sqrt_work(n, nx):
+    """The scratch arrays of `eaob_step_sqrt`."""
+    return (np.empty((4, nx)), np.empty((4, nx, nx)), np.empty(nx), np.empty((nx, nx)),
+            np.empty(n), np.zeros((n, nx)), np.empty((nx, nx)), np.empty((nx, nx)),
+            np.empty((nx, nx)), np.empty((n + nx, 2 * n)), np.empty((nx, 2 * nx)),
+            np.empty(2 * nx), np.empty((n, n)), np.empty(n), np.zeros((nx, nx)))
+
+
+@njit(inline="always")
+def eaob_step_sqrt(model, x, S, dt, tau, y, sign, n, m, nx, order, Q, B, Rh, R_d, Rinv, disc,
+                   substeps, gate, work):
+    """`eaob_step` in square-root form: the lower-triangular factor ``S`` (``P = S Sᵀ``) is
+    carried instead of ``P`` (in place, like ``x``), so that ``P`` stays symmetric positive
+    definite whatever the round-off. The same filter, term for term: each RK4 stage takes
+    `cov_derivative`'s ``Ṗ`` at ``P = S Sᵀ`` to ``Ṡ`` (`factor_derivative`); `DISCRETE` adds
+    ``Q = B Bᵀ`` by triangularising ``[S | B]``; the update is the array algorithm
+    (`sqrt_innovation`, `sqrt_commit`) with ``R_d = R½ R½ᵀ`` (``Rh``). Gates as `eaob_step`."""
+    kx, kS, xs, Ss, a, A, AP, P, Pdot, pre, D, v, L, r, zero = work
+    nn = nx * nx
+    kS2 = kS.reshape(4, nn)
+    S1, Ss1 = S.reshape(nn), Ss.reshape(nn)
+    sample = USED if all_finite(y, n) else MISSING
+    kb = disc == KALMAN_BUCY
+    if kb and sample == USED and dt > 0.0 and gate < math.inf:
+        factor_product(S, P, nx)
+        if nis(x, P, y, R_d, L, r, n) > gate:
+            sample = REJECTED
+    absorb = kb and sample == USED
+    if dt > 0.0:
+        Qi = zero if disc == DISCRETE else Q
+        h = dt / substeps
+        for _ in range(substeps):
+            for s in range(4):
+                if s == 0:
+                    px, pS = x, S
+                else:
+                    rk4_point(x, kx[s - 1], NODES[s] * h, xs, nx)
+                    rk4_point(S1, kS2[s - 1], NODES[s] * h, Ss1, nn)
+                    px, pS = xs, Ss
+                factor_product(pS, P, nx)
+                force_rows(model, px, tau, sign, a, A)
+                cov_derivative(px, P, a, A, Qi, absorb, y, Rinv, n, nx, kx[s], Pdot, AP)
+                chain_drift(px, P, kx[s], Pdot, n, m, nx, order)
+                # AP is free after cov_derivative: it and Ṗ itself are the factor's work
+                factor_derivative(pS, Pdot, AP, Pdot, kS[s], nx)
+            rk4_combine(x, kx, h, nx)
+            rk4_combine(S1, kS2, h, nn)
+        if disc == DISCRETE:
+            factor_add_noise(S, B, D, v, nx, nx)
+    if not kb and sample == USED:
+        if sqrt_innovation(x, S, y, Rh, pre, v, r, n, nx) > gate:
+            sample = REJECTED
+        else:
+            sqrt_commit(x, S, pre, r, n, nx)
+    return sample
+
+
+@njit
+def eaob_step_sqrt_closed_form(geo, x, S, dt, tau, y, sign, order, Q, B, Rh, R_d, Rinv, disc,
+                               substeps, gate):
+    """`eaob_step_sqrt` on the closed-form arm with its own scratch (the readable observer's
+    call, `teleobs bench`'s); ``S = 1`` with its size a constant, as `eaob_step_closed_form`."""
+    if order == 1:
+        return eaob_step_sqrt(geo, x, S, dt, tau, y, sign, NQ, N_TASK, _NX, 1, Q, B, Rh, R_d,
+                              Rinv, disc, substeps, gate, sqrt_work(NQ, _NX))
+    nx = Q.shape[0]
+    return eaob_step_sqrt(geo, x, S, dt, tau, y, sign, NQ, N_TASK, nx, order, Q, B, Rh, R_d,
+                          Rinv, disc, substeps, gate, sqrt_work(NQ, nx))
+
+
 __all__ = ["CD_EKF", "DISCRETE", "KALMAN_BUCY", "MISSING", "REJECTED", "USED", "eaob_step",
-           "eaob_step_chain", "eaob_step_closed_form", "eaob_work"]
+           "eaob_step_chain", "eaob_step_closed_form", "eaob_step_sqrt",
+           "eaob_step_sqrt_closed_form", "eaob_work", "sqrt_work"]

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from .._jit import njit
-from .._linalg import cholesky, cholesky_solve, forward_solve
+from .._linalg import cholesky, cholesky_solve, forward_solve, lower_triangularise
 
 
 @njit(inline="always")
@@ -175,4 +175,117 @@ def track_eigenvalues(P, stats):
     stats[1] = max(stats[1], eig[-1] / eig[0] if eig[0] > 0.0 else np.inf)
 
 
-__all__ = ["cov_derivative", "covariance_ok", "joseph_correct", "nis", "track_eigenvalues"]
+# -- the square-root form: P = S Sᵀ, S lower triangular, carried instead of P ----------------
+
+
+@njit(inline="always")
+def factor_product(S, P, nx):
+    """``P = S Sᵀ`` (``S`` lower triangular, nx × nx)."""
+    for i in range(nx):
+        for k in range(i + 1):
+            acc = 0.0
+            for c in range(k + 1):
+                acc += S[i, c] * S[k, c]
+            P[i, k] = acc
+            P[k, i] = acc
+
+
+@njit(inline="always")
+def factor_derivative(S, Pdot, W, X, out, nx):
+    """The factor's derivative ``Ṡ = S Φ(S⁻¹ Ṗ S⁻ᵀ)`` into ``out`` for a covariance derivative
+    ``Ṗ`` (`cov_derivative`'s): ``Φ`` keeps the strict lower triangle and half the diagonal,
+    so that ``Ṡ`` is lower triangular and ``Ṡ Sᵀ + S Ṡᵀ = Ṗ`` (Morf, Lévy & Kailath 1978).
+    ``W``, ``X`` (nx, nx) work; ``X`` may be ``Pdot`` itself (read only into ``W``)."""
+    # W = S⁻¹ Ṗ by forward substitution, a row at a time (the inner loops contiguous)
+    for i in range(nx):
+        d = 1.0 / S[i, i]
+        for c in range(nx):
+            W[i, c] = Pdot[i, c]
+        for k in range(i):
+            e = S[i, k]
+            for c in range(nx):
+                W[i, c] -= e * W[k, c]
+        for c in range(nx):
+            W[i, c] *= d
+    # X = S⁻¹ Wᵀ = S⁻¹ Ṗ S⁻ᵀ, symmetric: its lower triangle only, X[k, c] = X[c, k] above it
+    for i in range(nx):
+        d = 1.0 / S[i, i]
+        for c in range(i + 1):
+            e = W[c, i]
+            for k in range(c):
+                e -= S[i, k] * X[c, k]
+            for k in range(c, i):
+                e -= S[i, k] * X[k, c]
+            X[i, c] = e * d
+    # Ṡ = S Φ(X), lower triangular
+    for i in range(nx):
+        for j in range(i + 1):
+            acc = 0.5 * S[i, j] * X[j, j]
+            for k in range(j + 1, i + 1):
+                acc += S[i, k] * X[k, j]
+            out[i, j] = acc
+        for j in range(i + 1, nx):
+            out[i, j] = 0.0
+
+
+@njit(inline="always")
+def factor_add_noise(S, B, D, v, nx, nb):
+    """``S ← chol(S Sᵀ + B Bᵀ)`` without forming either: lower-triangularise ``[S | B]``
+    (``B`` nx × nb, any square root of the added covariance; ``D`` (nx, nx + nb), ``v``
+    (nx + nb,) work)."""
+    for i in range(nx):
+        for j in range(nx):
+            D[i, j] = S[i, j]
+        for j in range(nb):
+            D[i, nx + j] = B[i, j]
+    lower_triangularise(D, nx, nx + nb, nx, v)
+    for i in range(nx):
+        for j in range(nx):
+            S[i, j] = D[i, j]
+
+
+@njit(inline="always")
+def sqrt_innovation(x, S, y, Rh, pre, v, r, n, nx):
+    """The array algorithm's first half for ``H = [I 0]`` (Kaminski, Bryson & Schmidt 1971):
+    lower-triangularise the pre-array into the post-array::
+
+        [[R½, S₁₁], [0, S[:, :n]]]  →  [[S_e½, 0], [K̄, S⁺[:, :n]]]      ((n + nx) × 2n)
+
+    ``S_e = H P Hᵀ + R``, ``K = K̄ S_e^-½``; ``S``'s columns past ``n`` are not involved
+    (``S⁺`` keeps them). ``R½`` (``Rh``) lower triangular. Leaves ``z = S_e^-½ (y − H x)`` in
+    ``r`` and returns the normalised innovation squared ``|z|²``; ``pre`` ((n + nx), 2n),
+    ``v`` (2n,) work."""
+    for i in range(n):
+        for j in range(n):
+            pre[i, j] = Rh[i, j]
+            pre[i, n + j] = S[i, j]
+    for i in range(nx):
+        for j in range(n):
+            pre[n + i, j] = 0.0
+            pre[n + i, n + j] = S[i, j]
+    lower_triangularise(pre, n + nx, 2 * n, 2 * n, v)
+    for i in range(n):
+        r[i] = y[i] - x[i]
+    forward_solve(pre, r, n)
+    acc = 0.0
+    for i in range(n):
+        acc += r[i] * r[i]
+    return acc
+
+
+@njit(inline="always")
+def sqrt_commit(x, S, pre, r, n, nx):
+    """The array algorithm's second half, after `sqrt_innovation`: ``x += K̄ z``, ``S``'s first
+    ``n`` columns from the post-array (algebraically the Joseph update of `joseph_correct`)."""
+    for i in range(nx):
+        acc = 0.0
+        for c in range(n):
+            acc += pre[n + i, c] * r[c]
+        x[i] = x[i] + acc
+        for j in range(n):
+            S[i, j] = pre[n + i, n + j]
+
+
+__all__ = ["cov_derivative", "covariance_ok", "factor_add_noise", "factor_derivative",
+           "factor_product", "joseph_correct", "nis", "sqrt_commit", "sqrt_innovation",
+           "track_eigenvalues"]

@@ -23,6 +23,7 @@ from ..interaction import ENVIRONMENTS, OPERATORS
 from ..model.registry import BACKENDS, ROBOTS, SHIPPED
 from ..observers import DISCRETISATIONS, OBSERVERS
 from ..observers import momentum as _momentum
+from ..observers.eaob import FORMS as EAOB_FORMS
 
 
 def param(default: Any, unit: str, doc: str, check: str = "any", length: str | None = None,
@@ -218,6 +219,10 @@ class EaobConfig:
     gate: float = param(0.99, "-", "innovation gate: a sample whose normalised innovation "
                         "squared exceeds the chi²(n) quantile at this probability is rejected "
                         "(predict only); 1 turns the gate off", "gate")
+    form: str = param("standard", "-", "how the covariance is carried: standard (P) or sqrt "
+                      "(its Cholesky factor, positive definite by construction; needs a "
+                      "positive-definite P0; the reference engine runs it)", "choice",
+                      choices=EAOB_FORMS)
     order: int = param(1, "-", "order S of the active state (5)-(6): 1 a random walk on f (the "
                        "paper's); 2, 3 add ḟ, f̈ as states, Q's force entries then the "
                        "intensity q of the S-th derivative (discrete: q = Q / dt, so that the "
@@ -298,6 +303,17 @@ class StaConfig:
                           "chatters: README)", "int>0")
     master: StaSideConfig = section(StaSideConfig)
     slave: StaSideConfig = section(StaSideConfig)
+
+
+@dataclass(frozen=True, kw_only=True)
+class UkfConfig:
+    """The unscented EAOB's sigma points (`observers.ukf`; its tuning is the eaob section's)."""
+
+    alpha: float = param(0.5, "-", "spread α of the sigma points (at ±α√(nx + κ) σ)",
+                         "positive")
+    beta: float = param(2.0, "-", "β: prior knowledge of the distribution (2: Gaussian)",
+                        "nonneg")
+    kappa: float = param(0.0, "-", "κ: secondary spread; α²(nx + κ) must be > 0", "any")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -412,6 +428,7 @@ class Scenario:
     eso: EsoConfig = section(EsoConfig)
     momentum: MomentumConfig = section(MomentumConfig)
     sta: StaConfig = section(StaConfig)
+    ukf: UkfConfig = section(UkfConfig)
     cartesian: CartesianConfig = section(CartesianConfig)
     channel: ChannelConfig = section(ChannelConfig)
     limits: LimitsConfig = section(LimitsConfig)

@@ -247,6 +247,11 @@ def _cross_check(sc: Scenario) -> None:
         raise ScenarioError(f"eaob.order = {sc.eaob.order}: must be 1, 2 or 3")
     if sc.eaob.order > 1:
         _chain_check(sc)
+    if sc.eaob.form == "sqrt":
+        _definite_prior(sc, "eaob.form = 'sqrt' needs it positive definite")
+    if sc.observer == "eaob-ukf":
+        _ukf_check(sc)
+        _definite_prior(sc, "observer 'eaob-ukf' needs it positive definite (its sigma points)")
     if sc.eso.order not in (1, 2):
         raise ScenarioError(f"eso.order = {sc.eso.order}: must be 1 or 2")
     if sc.momentum.order not in (1, 2):
@@ -273,6 +278,36 @@ def _chain_check(sc: Scenario) -> None:
                 raise ScenarioError(f"eaob.{side}.{name} = {_show(getattr(cfg, name))}: with "
                                     f"eaob.order = {sc.eaob.order} its force rows must be "
                                     "uncorrelated with the other states")
+
+
+def _ukf_check(sc: Scenario) -> None:
+    """What the unscented EAOB has of the EAOB's variants, and a sigma-point set that exists."""
+    from ..observers.ukf import DISCRETISATIONS as UKF_DISCRETISATIONS
+
+    e = sc.eaob
+    if e.discretisation not in UKF_DISCRETISATIONS:
+        raise ScenarioError(f"eaob.discretisation = {e.discretisation!r}: observer 'eaob-ukf' "
+                            f"runs {' or '.join(UKF_DISCRETISATIONS)}")
+    if e.order != 1:
+        raise ScenarioError(f"eaob.order = {e.order}: observer 'eaob-ukf' runs order 1 only")
+    if e.form != "standard":
+        raise ScenarioError(f"eaob.form = {e.form!r}: for observer 'eaob' (the unscented one "
+                            "carries its covariance as it is)")
+    nx = 2 * len(as_matrix(e.master.R)) + len(e.master.f0) + len(sc.robot.theta)
+    if not sc.ukf.alpha ** 2 * (nx + sc.ukf.kappa) > 0.0:
+        raise ScenarioError(f"ukf.kappa = {sc.ukf.kappa:g}: α²(nx + κ) must be > 0 "
+                            f"(nx = {nx} states)")
+
+
+def _definite_prior(sc: Scenario, why: str) -> None:
+    """The square-root EAOB carries P0's Cholesky factor, the unscented one its sigma points:
+    P0 must be positive definite."""
+    for side in ("master", "slave"):
+        P0 = getattr(sc.eaob, side).P0
+        try:
+            np.linalg.cholesky(as_matrix(P0))
+        except np.linalg.LinAlgError:
+            raise ScenarioError(f"eaob.{side}.P0 = {_show(P0)}: {why}") from None
 
 
 def _channel_cross_check(sc: Scenario) -> None:

@@ -207,7 +207,7 @@ def _announce_compile() -> None:
     cache_dir = getattr(config, "CACHE_DIR", "")
     cache = Path(cache_dir) if cache_dir else Path(compiled.__file__).parent / "__pycache__"
     if not any(cache.rglob("compiled.run-*.nbi")):
-        print("teleobs: compiling the simulation engine (once; about 45 s)...",
+        print("teleobs: compiling the simulation engine (once; a few minutes)...",
               file=sys.stderr, flush=True)
 
 
@@ -227,6 +227,11 @@ class CompiledEngine:
 
         if sc.observer not in OBSERVERS:
             return f"observer {sc.observer!r} has no kernel in the compiled loop"
+        uses_eaob = sc.observer == "eaob" or (sc.observer == "momentum"
+                                              and sc.momentum.velocity_source == "eaob")
+        if uses_eaob and sc.eaob.form != "standard":
+            return (f"eaob.form = {sc.eaob.form!r} runs in the reference engine only (its step "
+                    "is compiled; the whole loop carries the standard form)")
         return None
 
     def params(self, sc: Scenario) -> tuple[Any, Any, Any, Callable[..., ChannelResult], Layout]:
