@@ -120,6 +120,21 @@ def test_its_theta_estimate_starts_at_the_priors_mean():
     np.testing.assert_allclose(est.theta, theta0, rtol=1e-9)
 
 
+def test_the_parameters_noise_is_carried_to_phi_at_the_estimate():
+    """A prediction adds ``Q_θ Ts / θ̂²`` to φ's variance (dφ = dθ / θ̂; φ has no drift, so the
+    sigma points carry its variance unchanged), θ̂ the log-normal mean."""
+    sc = load_scenario("paper/nominal", {"observer": "eaob-ukf"})
+    obs = build(sc).observer_s
+    st = obs.init(np.array([0.3, 0.9]), np.zeros(2))
+    new, _ = obs.step(st, Measurement(sc.dt, np.full(2, np.nan), np.array([0.2, -0.1])))
+    k = 6
+    grown = np.diag(new.P)[k:] - np.diag(st.P)[k:]
+    theta = np.array(sc.robot.theta)
+    expected = np.array(sc.eaob.slave.Q)[k:] * sc.dt / theta ** 2
+    # to 1e-3: the second half is carried at the variance the first half already grew
+    np.testing.assert_allclose(grown, expected, rtol=1e-3)
+
+
 def test_a_singular_prior_is_refused():
     P0 = [1e-4, 1e-4, 1e-4, 1e-4, 5.0, 5.0, 0.0, 5.0]
     with pytest.raises(ScenarioError, match=r"eaob.master.P0 = .*observer 'eaob-ukf' needs it "
