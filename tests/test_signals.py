@@ -280,3 +280,28 @@ def test_the_quantiser_of_both_engines_agrees_on_a_tiny_step(warm):
     assert a.status == b.status and a.t.shape == b.t.shape
     np.testing.assert_allclose(a.y_s, b.y_s, rtol=0, atol=1e-12)
     np.testing.assert_allclose(a.f_e_hat, b.f_e_hat, rtol=0, atol=1e-8)
+
+
+def test_an_interruption_python_wraps_at_import_still_exits_130():
+    """A signal that lands while a dataclass is made at import reaches `__main__` as the
+    RuntimeError Python wraps it in ("Error calling __set_name__"): still exit 130, one line."""
+    code = (
+        "import sys, types\n"
+        "class Cli(types.ModuleType):\n"
+        "    def __getattr__(self, name):\n"
+        "        try:\n"
+        "            raise KeyboardInterrupt\n"
+        "        except KeyboardInterrupt as k:\n"
+        "            raise RuntimeError('Error calling __set_name__') from k\n"
+        "sys.modules['teleobs.cli'] = Cli('teleobs.cli')\n"
+        "from teleobs.__main__ import main\n"
+        "sys.exit(main())\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip() == "teleobs: interrupted; nothing was written"
+    # any other error is still an error
+    other = code.replace("raise KeyboardInterrupt", "raise ValueError")
+    proc = subprocess.run([sys.executable, "-c", other], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 1 and "ValueError" in proc.stderr

@@ -18,12 +18,28 @@ def main() -> int:
         from .cli import main as cli_main
 
         code = cli_main()
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        if not _interruption(exc):
+            raise
         print("teleobs: interrupted; nothing was written", file=sys.stderr)
         code = 130
     if code == 130:
         _exit_now(code)
     return code
+
+
+def _interruption(exc: BaseException) -> bool:
+    """Whether ``exc`` is the interruption, or an error it caused: a signal that lands while a
+    class is being made at import (``dataclasses`` calls ``__set_name__``) reaches here as the
+    ``RuntimeError`` Python wraps it in."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
 
 
 def _exit_now(code: int) -> None:
