@@ -193,8 +193,12 @@ CASES = {
     "negative K_mc": (_set("controller.master.K_mc=[-0.5, 0.5]"), "controller.master.K_mc"),
     "zero K1": (_set("nicosia.master.K1=[0.0, 20.0]"), "nicosia.master.K1"),
     "negative K2": (_set("nicosia.master.K2=[-200.0, 200.0]"), "nicosia.master.K2"),
-    "zero singular threshold": (_set("nicosia.singular_threshold=0"),
-                                "nicosia.singular_threshold"),
+    "zero singular threshold": (_set("cartesian.singular_threshold=0"),
+                                "cartesian.singular_threshold"),
+    "a key of an older teleobs": (_set("nicosia.singular_threshold=0.05"),
+                                  "nicosia.singular_threshold = 0.05: moved to "
+                                  "cartesian.singular_threshold"),
+    "unknown cartesian map": (_set("cartesian.map=pinv"), "cartesian.map = 'pinv'"),
     "negative slave theta": (_set("robot.slave_theta=[1.0, -2.0]"), "robot.slave_theta"),
     "negative theta": (_set("robot.theta=[1.0, -2.0]"), "robot.theta = [1.0, -2.0]: must be > 0"),
     "zero theta scale": (_set("model.theta_scale=0"), "model.theta_scale"),
@@ -294,7 +298,7 @@ CASES = {
     "gate above one": (_set("eaob.gate=1.5"), "eaob.gate"),
     "zero failed samples": (_set("limits.max_failed_samples=0"), "limits.max_failed_samples"),
     "negative settle tolerance": (_set("limits.settle_tolerance=-1"), "limits.settle_tolerance"),
-    "negative damping": (_set("nicosia.damping=-0.05"), "nicosia.damping"),
+    "negative damping": (_set("cartesian.damping=-0.05"), "cartesian.damping"),
     # the impedance operator
     "unknown operator": (_set("operator.kind=robot"), "operator.kind"),
     "negative hand stiffness": (_set("operator.stiffness=-1"), "operator.stiffness"),

@@ -4,7 +4,7 @@ import numpy as np
 
 from teleobs.model import Planar2R
 from teleobs.observers import Measurement, NicosiaObserver, NicosiaSettings
-from teleobs.observers.nicosia import damped_inverse_transpose
+from teleobs.observers.cartesian import damped_inverse_transpose
 from teleobs.plant import JointState, RobotPlant
 
 

@@ -193,8 +193,9 @@ def test_starting_at_the_singularity(observer):
     assert tr.status != "diverged" and tr.q_m[0, 1] == 0.0
 
 
-def test_undamped_nicosia_at_the_singularity_stops_cleanly():
-    tr = simulate(load_scenario("paper/nominal", {"observer": "nicosia", "nicosia.damping": 0.0,
+@pytest.mark.parametrize("changes", [{"cartesian.damping": 0.0}, {"cartesian.map": "exact"}])
+def test_undamped_nicosia_at_the_singularity_stops_cleanly(changes):
+    tr = simulate(load_scenario("paper/nominal", {"observer": "nicosia", **changes,
                                                   "duration": 0.5}))
     assert tr.status == "diverged" and tr.t_diverged == 0.0
     assert tr.reason == "non-finite f_h_hat"

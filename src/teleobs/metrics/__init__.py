@@ -11,8 +11,9 @@ Plus the initial and final ``θ̂`` of each side, the final true and estimated f
 outcome, ``samples`` (per side: ``missing`` and ``rejected`` counts, `Trajectory.sample_status`)
 and ``covariance`` (EAOB: smallest eigenvalue and largest condition number of ``P`` seen), and
 ``energy`` (`energy_audit`: the physical energy with the true forces, which only a simulator
-can compute), and ``theta_excitation`` (`excitation_metrics`: whether Theorem 1's excitation of
-θ held along the run).
+can compute), ``theta_excitation`` (`excitation_metrics`: whether Theorem 1's excitation of
+θ held along the run) and ``cartesian`` (`cartesian_metrics`: the joint-torque-to-force map and
+how much it was damped).
 For a diverged run the scores cover the samples before the divergence; a window with no sample
 scores ``null``.
 """
@@ -25,7 +26,11 @@ from typing import Any
 
 import numpy as np
 
+from ..observers import OBSERVERS
+from ..observers.cartesian import map_settings, regularisation
+from ..scenarios import ScenarioError, scenario_from_dict
 from ..scenarios.config import LimitsConfig
+from ..simulation.build import build_model
 from ..simulation.runner import check_oscillation
 from ..simulation.trajectory import Trajectory
 
@@ -133,6 +138,26 @@ def excitation_metrics(traj: Trajectory) -> dict[str, Any]:
     return out
 
 
+def cartesian_metrics(traj: Trajectory) -> dict[str, Any] | None:
+    """The map from joint torques to forces (`observers.cartesian`): ``native`` for the
+    observers that estimate ``f`` itself, else the map, its threshold and damping and per side
+    the smallest σ_min(J(q̂)), the share of samples damped and the largest λ used (the map is
+    evaluated at q̂, so this is computed from the record). None without a scenario."""
+    try:
+        sc = scenario_from_dict(tomllib.loads(traj.scenario_toml))
+    except (tomllib.TOMLDecodeError, ScenarioError, AttributeError, TypeError):
+        return None
+    if getattr(OBSERVERS[sc.observer], "native_force", False):
+        return {"map": "native"}
+    settings = map_settings(sc.cartesian)
+    model = build_model(sc)
+    out: dict[str, Any] = {"map": sc.cartesian.map, **settings}
+    for side, name in (("master", "q_m_hat"), ("slave", "q_s_hat")):
+        out[side] = regularisation(model, getattr(traj, name), settings["singular_threshold"],
+                                   settings["damping"])
+    return out
+
+
 def compute_metrics(traj: Trajectory) -> dict[str, Any]:
     """The metrics dictionary written to ``metrics.json`` (module docstring)."""
     second = traj.t >= 0.5 * traj.duration - 1e-12
@@ -158,6 +183,7 @@ def compute_metrics(traj: Trajectory) -> dict[str, Any]:
                       for i, side in enumerate(("master", "slave"))}
     out["covariance"] = traj.covariance
     out["theta_excitation"] = excitation_metrics(traj)
+    out["cartesian"] = cartesian_metrics(traj)
     out["channel"] = channel_metrics(traj)
     out["energy"] = energy_audit(traj)
     last = -1 if traj.n_steps else None
@@ -178,4 +204,5 @@ def finite_or_none(x: Any) -> Any:
     return x
 
 
-__all__ = ["ERRORS", "compute_metrics", "excitation_metrics", "finite_or_none", "rms"]
+__all__ = ["ERRORS", "cartesian_metrics", "compute_metrics", "excitation_metrics",
+           "finite_or_none", "rms"]

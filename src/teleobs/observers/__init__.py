@@ -9,6 +9,7 @@ compiled engine too, its branch in `simulation.compiled` (CONTRIBUTING.md).
 from typing import Any
 
 from .base import ForceEstimate, ForceObserver, Measurement
+from .cartesian import damped_inverse_transpose
 from .checks import check_observer
 from .eaob import (
     DISCRETISATIONS,
@@ -19,7 +20,7 @@ from .eaob import (
 )
 from .eso import EsoObserver, EsoSettings, EsoState
 from .momentum import MomentumObserver, MomentumSettings, MomentumState
-from .nicosia import NicosiaObserver, NicosiaSettings, NicosiaState, damped_inverse_transpose
+from .nicosia import NicosiaObserver, NicosiaSettings, NicosiaState
 from .sta import StaObserver, StaSettings, StaState
 from .ukf import UkfSettings, UkfState, UnscentedEaob
 

@@ -22,7 +22,7 @@ overshoot) or ``(4ω³ s + ω⁴)/(s + ω)⁴`` (S = 2: the zero makes it faster
 a step overshoots by 34.8% at t = 4/ω; in exchange a ramp is followed without lag). The
 nominal θ is not adapted.
 
-The equations are the drivers `eso_step` and `eso_estimate` (Nicosia's `damped_inverse_transpose`
+The equations are the drivers `eso_step` and `eso_estimate` (`cartesian.damped_inverse_transpose`
 maps d̂ to f̂).
 """
 
@@ -40,7 +40,7 @@ from ..model import ManipulatorModel, driver_for
 from ..model.planar2r_kernels import forward_dynamics, jacobian
 from ..plant.integrators import NODES, rk4_combine, rk4_point
 from .base import ForceEstimate, Measurement, usable_sample
-from .nicosia import damped_inverse_transpose
+from .cartesian import damped_inverse_transpose, map_settings
 
 #: the orders S of the force chain
 ORDERS = (1, 2)
@@ -179,8 +179,7 @@ class EsoObserver:
         M0 = model.mass_matrix(np.array(sc.robot.q0, dtype=float), theta)
         settings = EsoSettings(
             L=eso_gains(M0, cfg.bandwidth, cfg.order), order=cfg.order, theta=theta, dt=sc.dt,
-            substeps=cfg.substeps, singular_threshold=sc.cartesian.singular_threshold,
-            damping=sc.cartesian.damping)
+            substeps=cfg.substeps, **map_settings(sc.cartesian))
         return cls(model, settings, force_sign)
 
     def init(self, q0: Vector, v0: Vector, t0: float = 0.0) -> EsoState:

@@ -45,6 +45,7 @@ from .._types import Vector, check_shapes
 from ..model import ManipulatorModel, driver_for
 from ..model.planar2r_kernels import inverse_dynamics, momentum_drift
 from .base import MISSING, USED, ForceEstimate, Measurement
+from .cartesian import map_settings
 from .eso import eso_estimate, eso_work
 
 #: the filter's orders
@@ -205,7 +206,7 @@ class MomentumObserver:
             theta=sc.model.theta_scale * np.array(sc.robot.theta, dtype=float), dt=sc.dt,
             discretisation=cfg.discretisation, velocity_source=cfg.velocity_source,
             velocity_cutoff=cfg.velocity_cutoff,
-            singular_threshold=sc.cartesian.singular_threshold, damping=sc.cartesian.damping)
+            **map_settings(sc.cartesian))
         source = (None if cfg.velocity_source == "difference" else
                   OBSERVERS[cfg.velocity_source].from_scenario(sc, model.instance(), side,
                                                                force_sign))

@@ -11,12 +11,8 @@ Kalman–Bucy form. ``g`` is added to (20b) so the observer also holds in a vert
 
 ``J⁻ᵀ`` at singular configurations
     The paper starts both arms at ``q = 0``, where ``det J = l1 l2 sin q2 = 0``. (21) is solved
-    as the damped least-squares problem ``min ‖Jᵀ f − K2 e‖² + λ² ‖f‖²``, i.e.
-    ``f = (J Jᵀ + λ² I)⁻¹ J K2 e``, with the variable damping of Nakamura & Hanafusa (1986):
-    ``λ² = λ_max² (1 − (σ_min / ε)²)`` when the smallest singular value ``σ_min`` of ``J`` is
-    below ``ε`` (``singular_threshold``, m), and ``λ = 0`` (the exact inverse) elsewhere.
-    ``damping = 0`` switches the regularisation off: at an exactly singular ``J`` the estimate
-    is then non-finite and the run stops as diverged.
+    by the map every torque observer shares (`cartesian`: damped least squares by default,
+    ``cartesian.map``, ``cartesian.singular_threshold``, ``cartesian.damping``).
 
 Only the estimate of the force uses ``J⁻ᵀ``; the EAOB needs ``Jᵀ`` alone.
 
@@ -32,7 +28,6 @@ Bias at rest
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,6 +40,7 @@ from ..model import ManipulatorModel, driver_for
 from ..model.planar2r_kernels import forward_dynamics, jacobian
 from ..plant.integrators import NODES, rk4_combine, rk4_point
 from .base import ForceEstimate, Measurement, usable_sample
+from .cartesian import damped_inverse_transpose, map_settings
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,30 +67,6 @@ class NicosiaState:
     q: Vector
     v: Vector
     y: Vector
-
-
-@njit
-def damped_inverse_transpose(jac, b, threshold, damping, out):
-    """Solve ``Jᵀ f = b`` for ``f`` into ``out`` (``J`` (m, n); for m < n in the
-    least-squares sense), damped near singularities (module docstring); σ_min from the
-    eigenvalues of ``J Jᵀ``."""
-    m = jac.shape[0]
-    JJt = jac @ jac.T
-    sigma_min = math.sqrt(max(np.linalg.eigvalsh(JJt)[0], 0.0))
-    lam2 = 0.0
-    if damping > 0.0 and sigma_min < threshold:
-        lam2 = damping ** 2 * (1.0 - (sigma_min / threshold) ** 2)
-    if lam2 == 0.0:
-        if sigma_min > 0.0 and m == jac.shape[1]:
-            out[:] = np.linalg.solve(jac.T, b)
-        elif sigma_min > 0.0:
-            # m < n: the least-squares f of Jᵀ f = b (the pseudo-inverse of Jᵀ)
-            out[:] = np.linalg.solve(JJt, jac @ b)
-        else:
-            out[:] = np.nan
-        return
-    # (J Jᵀ + λ² I) f = J b
-    out[:] = np.linalg.solve(JJt + lam2 * np.eye(m), jac @ b)
 
 
 @njit
@@ -176,8 +148,7 @@ class NicosiaObserver:
         settings = NicosiaSettings(
             K1=as_matrix(cfg.K1), K2=as_matrix(cfg.K2),
             theta=sc.model.theta_scale * np.array(sc.robot.theta, dtype=float), dt=sc.dt,
-            substeps=sc.nicosia.substeps, singular_threshold=sc.nicosia.singular_threshold,
-            damping=sc.nicosia.damping)
+            substeps=sc.nicosia.substeps, **map_settings(sc.cartesian))
         return cls(model, settings, force_sign)
 
     def init(self, q0: Vector, v0: Vector, t0: float = 0.0) -> NicosiaState:

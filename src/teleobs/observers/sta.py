@@ -39,6 +39,7 @@ from .._types import Vector, check_shapes
 from ..model import ManipulatorModel, driver_for
 from ..model.planar2r_kernels import forward_dynamics, inverse_dynamics
 from .base import ForceEstimate, Measurement, usable_sample
+from .cartesian import map_settings
 from .eso import eso_estimate, eso_work
 
 
@@ -145,7 +146,7 @@ class StaObserver:
             alpha=np.full(n, float(cfg.alpha)), lam=np.full(n, float(cfg.lam)),
             theta=sc.model.theta_scale * np.array(sc.robot.theta, dtype=float),
             cutoff=sc.sta.cutoff, dt=sc.dt, substeps=sc.sta.substeps,
-            singular_threshold=sc.cartesian.singular_threshold, damping=sc.cartesian.damping)
+            **map_settings(sc.cartesian))
         return cls(model, settings, force_sign)
 
     def init(self, q0: Vector, v0: Vector, t0: float = 0.0) -> StaState:

@@ -71,6 +71,8 @@ class UnscentedEaob:
 
     #: θ is a state: ``ForceEstimate.theta`` is an estimate
     estimates_theta = True
+    #: f is a state: no map from joint torques (`cartesian`'s "native")
+    native_force = True
 
     def __init__(self, model: ManipulatorModel, settings: UkfSettings, force_sign: float):
         if settings.discretisation not in DISCRETISATIONS:

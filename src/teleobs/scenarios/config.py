@@ -23,6 +23,7 @@ from ..interaction import ENVIRONMENTS, OPERATORS
 from ..model.registry import BACKENDS, ROBOTS, SHIPPED
 from ..observers import DISCRETISATIONS, OBSERVERS
 from ..observers import momentum as _momentum
+from ..observers.cartesian import MAPS as CARTESIAN_MAPS
 from ..observers.eaob import FORMS as EAOB_FORMS
 
 
@@ -245,9 +246,6 @@ class NicosiaConfig:
     """Nicosia observer on both sides (nominal θ, no adaptation)."""
 
     substeps: int = param(2, "-", "RK4 steps per sample period for (20)", "int>0")
-    singular_threshold: float = param(0.05, "m", "σ_min(J) below which J⁻ᵀ is damped",
-                                      "positive")
-    damping: float = param(0.05, "m", "largest damping λ of J⁻ᵀ (0: exact inverse)", "nonneg")
     master: NicosiaSideConfig = section(NicosiaSideConfig)
     slave: NicosiaSideConfig = section(NicosiaSideConfig)
 
@@ -318,10 +316,13 @@ class UkfConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class CartesianConfig:
-    """How the observers that estimate joint torques (eso, momentum, sta) turn them into
-    end-effector forces: ``f = J⁻ᵀ τ``, damped near singularities (Nicosia keeps its own keys;
-    the EAOB estimates f itself)."""
+    """How the observers that estimate joint torques (nicosia, eso, momentum, sta) turn them
+    into end-effector forces, ``f = J⁻ᵀ τ`` (`observers.cartesian`; the EAOB and eaob-ukf
+    estimate f itself: their map is native)."""
 
+    map: str = param("dls", "-", "dls: damped least squares near singularities (how much is "
+                     "in metrics.json); exact: J⁻ᵀ everywhere (a run through a singularity "
+                     "diverges)", "choice", choices=CARTESIAN_MAPS)
     singular_threshold: float = param(0.05, "m", "σ_min(J) below which J⁻ᵀ is damped",
                                       "positive")
     damping: float = param(0.05, "m", "largest damping λ of J⁻ᵀ (0: the exact inverse)",

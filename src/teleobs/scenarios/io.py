@@ -736,12 +736,24 @@ def _covariance(value: Any, size: int, sym: str, check: str, fail: Any) -> Any:
     return tuple(_number(v, check, fail) for v in value)
 
 
+#: keys that moved, and where to (a scenario file of an older teleobs names the new key)
+MOVED = {"nicosia.singular_threshold": "cartesian.singular_threshold",
+         "nicosia.damping": "cartesian.damping"}
+
+
+def _moved(key: str, value: Any) -> None:
+    if key in MOVED:
+        raise ScenarioError(f"{key} = {_show(value)}: moved to {MOVED[key]} (shared by every "
+                            "observer that maps joint torques to forces)")
+
+
 def _reject_unknown(data: dict[str, Any], cls: type, prefix: str) -> None:
     """Refuse keys that are not fields (recursing only into known sections)."""
     fields = {f.name: f for f in dataclasses.fields(cls)}
     defaults = cls()
     for key, value in data.items():
         if key not in fields:
+            _moved(prefix + str(key), value)
             valid = [prefix + k for k in fields]
             if isinstance(value, dict):  # a whole section: name it, not its contents
                 raise ScenarioError(f"[{_key_text(prefix + str(key))}]: unknown section"
@@ -756,6 +768,7 @@ def _reject_unknown(data: dict[str, Any], cls: type, prefix: str) -> None:
 def _check_key(key: str, value: Any) -> None:
     """Refuse a dotted key that is not a scenario key, segment by segment, so that a key of
     any length costs no more than the few levels a scenario has."""
+    _moved(key, value)
     cls: type | None = Scenario
     for i, part in enumerate(key.split(".")):
         prefix = ".".join(key.split(".", i)[:i])
