@@ -19,7 +19,7 @@ LAYERS = [
     {"controllers", "conformance"},
     {"scenarios"},
     {"simulation"},
-    {"metrics", "batch", "report"},
+    {"metrics", "batch", "report", "compare"},
     {"bench", "cli", "__main__"},
 ]
 LEAVES = LAYERS[0]

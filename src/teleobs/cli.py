@@ -6,6 +6,7 @@
                 --out DIR [--force]
     teleobs reproduce --out DIR [--seeds N] [--jobs J] [--duration S] [--force]
     teleobs sweep SCENARIO --seeds N [--set KEY=VALUE]... [--jobs J] --out DIR [--force|--resume]
+    teleobs compare --out DIR [--seeds N] [--jobs J] [--observers ID,...] [--quick] [--force]
     teleobs animate RUN_DIR [--out DIR] [--format gif|mp4] [--speed X] [--fps N] [--force]
 
 Exit codes: 0 a completed simulation (also one that diverged: that is a result), 2 bad input,
@@ -118,6 +119,18 @@ def _parser() -> argparse.ArgumentParser:
                      help="length of each run in s (default 10)")
     rep.add_argument("--force", action="store_true", help="replace an existing output directory")
     rep.add_argument("--engine", choices=ENGINE_CHOICES, default="auto", help="as for run")
+    co = sub.add_parser("compare", help="every observer on the same cases, as published and "
+                        "at matched delay, and the noise-delay front: compare.csv/md/html")
+    co.add_argument("--out", required=True, type=str, help="output directory")
+    co.add_argument("--seeds", type=_positive_int, default=10,
+                    help="seeds of the noisy runs (default 10, at least 2)")
+    co.add_argument("--jobs", type=_jobs, default=None,
+                    help="worker processes (default, and at most: all cores)")
+    co.add_argument("--observers", type=str, default=None, metavar="ID,ID,...",
+                    help="only these observers (default: every registered one)")
+    co.add_argument("--quick", action="store_true", help="at most 2 seeds and 2 s closed-loop "
+                    "runs (a smoke test, not a result)")
+    co.add_argument("--force", action="store_true", help="replace an existing output directory")
     an = sub.add_parser("animate", help="a saved run as an animation: a GIF (or MP4) and a "
                         "self-contained HTML player")
     an.add_argument("run_dir", metavar="RUN_DIR", help="a directory made by `teleobs run --out`")
@@ -385,6 +398,35 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    """The observers' comparison into ``--out``."""
+    from .compare import compare
+
+    observers = None
+    if args.observers is not None:
+        observers = [o.strip() for o in args.observers.split(",") if o.strip()]
+        for o in observers:
+            if o not in OBSERVERS:
+                return _fail(f"--observers: {o!r} is not an observer "
+                             f"({', '.join(OBSERVERS)})")
+        if not observers:
+            return _fail(f"--observers = {args.observers!r}: names no observer")
+    if args.seeds < 2:
+        return _fail(f"--seeds = {args.seeds}: at least 2 are needed for an interval")
+    result = compare(args.out, seeds=args.seeds, jobs=args.jobs, observers=observers,
+                     quick=args.quick, force=args.force, command=_command_line(args))
+    for c in result["calibrations"]:
+        state = "matched" if c["matched"] else f"NOT matched: {c['reason']}"
+        print(f"  {c['observer']:9s} factor {c['scale']:.4g}: t50 {c['t50_ms']:.2f} ms "
+              f"({state})")
+    v = result["verdict"]
+    print(f"at matched delay the EAOB wins {len(v['wins'])}, loses {len(v['losses'])} "
+          f"(compare.md says where); {result['seconds']:.0f} s")
+    print(f"wrote {args.out}/compare.html, compare.md, compare.csv, calibration.csv"
+          + (", front.csv, front.png" if result["front"] else ""))
+    return 0
+
+
 def cmd_animate(args: argparse.Namespace) -> int:
     """Animate the run in ``RUN_DIR`` into ``--out`` (default ``RUN_DIR/animation``): every
     check (the run, the request, the place) first, then the directory in one move."""
@@ -510,6 +552,8 @@ def _command(args: argparse.Namespace) -> int:
         return cmd_sweep(args)
     if args.command == "animate":
         return cmd_animate(args)
+    if args.command == "compare":
+        return cmd_compare(args)
     if args.command == "bench":
         from .bench import main as bench_main
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -129,6 +130,29 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
+def fork_map(fn: Callable[[Any], Any], tasks: Sequence[Any], jobs: int | None,
+             take: Callable[[Any], None], chunksize: int = 1) -> None:
+    """``take(fn(task))`` for every task, in order, ``jobs`` forked workers at a time (all
+    cores by default; one: in this process). The workers inherit the parent's compiled
+    kernels, and start and stop with the signals held back (`_signals.blocked`)."""
+    jobs = min(jobs or available_cores(), max(len(tasks), 1))
+    if jobs == 1:
+        for task in tasks:
+            take(fn(task))
+        return
+    fork = multiprocessing.get_context("fork")
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=fork,
+                               initializer=_signals.worker_defaults)
+    try:
+        with _signals.blocked():  # map submits every task now: the workers fork here
+            rows = pool.map(fn, tasks, chunksize=chunksize)
+        for row in rows:
+            take(row)
+    finally:
+        with _signals.blocked():
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
 def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
             progress: Callable[[int, int, str], None] | None = None,
             on_result: Callable[[RunResult], None] | None = None,
@@ -232,4 +256,4 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
 
 
 __all__ = ["ProgressBar", "RunProgress", "RunResult", "RunSpec", "available_cores", "durations",
-           "execute", "run_all"]
+           "execute", "fork_map", "run_all"]

@@ -124,6 +124,19 @@ class EaobState:
     S: Matrix | None = None
 
 
+def scaled_force_noise(Q: Any, sc: Any, s: float) -> Any:
+    """A scenario's ``Q`` (diagonal or full, layout ``[q, v, f, θ]``) with the force rows and
+    columns scaled so that the force block is ``s`` times as large (``D Q D``, ``D`` = √s on f)."""
+    Qm = as_matrix(Q)
+    n, p = len(sc.robot.q0), len(sc.robot.theta)
+    d = np.ones(Qm.shape[0])
+    d[2 * n:Qm.shape[0] - p] = np.sqrt(s)
+    out = d[:, None] * Qm * d[None, :]
+    if np.ndim(Q) == 1:
+        return [float(x) for x in np.diag(out)]
+    return [[float(x) for x in row] for row in out]
+
+
 class ExtendedActiveObserver:
     """EAOB on one arm (module docstring). Inputs: `Measurement`; outputs: `ForceEstimate`;
     state: `EaobState`, passed in and returned (the object keeps only its settings; its model,
@@ -204,6 +217,14 @@ class ExtendedActiveObserver:
             substeps=sc.eaob.substeps, gate=gate_threshold(sc.eaob.gate, model.nq),
             order=sc.eaob.order, form=sc.eaob.form)
         return cls(model, settings, force_sign)
+
+    @staticmethod
+    def speed(sc: Any, s: float) -> dict[str, Any]:
+        """`teleobs compare`'s tuning scalar: both sides' force process noise, the f entries of
+        ``eaob.master.Q`` and ``eaob.slave.Q``, times ``s`` (the estimate is faster and noisier
+        for ``s > 1``)."""
+        return {f"eaob.{side}.Q": scaled_force_noise(getattr(sc.eaob, side).Q, sc, s)
+                for side in ("master", "slave")}
 
     def split(self, x: Vector) -> tuple[Vector, Vector, Vector, Vector]:
         """``(q, v, f, θ)`` views of a state vector (the chain's derivatives left out)."""

@@ -169,6 +169,11 @@ class EsoObserver:
         self._L = np.ascontiguousarray(settings.L, dtype=float)
         self._theta = np.ascontiguousarray(settings.theta, dtype=float)
 
+    @staticmethod
+    def speed(sc: Any, s: float) -> dict[str, Any]:
+        """`teleobs compare`'s tuning scalar: ``eso.bandwidth`` times ``s``."""
+        return {"eso.bandwidth": float(sc.eso.bandwidth) * s}
+
     @classmethod
     def from_scenario(cls, sc: Any, model: ManipulatorModel, side: str,
                       force_sign: float) -> EsoObserver:

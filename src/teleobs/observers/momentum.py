@@ -191,6 +191,12 @@ class MomentumObserver:
         self._K = np.ascontiguousarray(settings.K, dtype=float)
         self._theta = np.ascontiguousarray(settings.theta, dtype=float)
 
+    @staticmethod
+    def speed(sc: Any, s: float) -> dict[str, Any]:
+        """`teleobs compare`'s tuning scalar: ``momentum.gain`` times ``s`` (the velocity
+        source keeps its own tuning)."""
+        return {"momentum.gain": float(sc.momentum.gain) * s}
+
     @classmethod
     def from_scenario(cls, sc: Any, model: ManipulatorModel, side: str,
                       force_sign: float) -> MomentumObserver:

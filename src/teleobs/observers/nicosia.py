@@ -139,6 +139,17 @@ class NicosiaObserver:
         self._K2 = np.ascontiguousarray(settings.K2, dtype=float)
         self._theta = np.ascontiguousarray(settings.theta, dtype=float)
 
+    @staticmethod
+    def speed(sc: Any, s: float) -> dict[str, Any]:
+        """`teleobs compare`'s tuning scalar: both sides' ``K1`` times ``s`` and ``K2`` times
+        ``s²``; the poles of the error of (20) move by the factor ``s``."""
+        out: dict[str, Any] = {}
+        for side in ("master", "slave"):
+            g = getattr(sc.nicosia, side)
+            out[f"nicosia.{side}.K1"] = [float(k) * s for k in g.K1]
+            out[f"nicosia.{side}.K2"] = [float(k) * s * s for k in g.K2]
+        return out
+
     @classmethod
     def from_scenario(cls, sc: Any, model: ManipulatorModel, side: str,
                       force_sign: float) -> NicosiaObserver:

@@ -136,6 +136,12 @@ class StaObserver:
         self._lam = np.ascontiguousarray(settings.lam, dtype=float)
         self._theta = np.ascontiguousarray(settings.theta, dtype=float)
 
+    @staticmethod
+    def speed(sc: Any, s: float) -> dict[str, Any]:
+        """`teleobs compare`'s tuning scalar: the low-pass ``sta.cutoff`` times ``s`` (α and λ,
+        the sliding mode's, stay)."""
+        return {"sta.cutoff": float(sc.sta.cutoff) * s}
+
     @classmethod
     def from_scenario(cls, sc: Any, model: ManipulatorModel, side: str,
                       force_sign: float) -> StaObserver:

@@ -29,7 +29,7 @@ import numpy as np
 from .._types import Matrix, Vector, as_matrix, check_shapes
 from ..model import ManipulatorModel, driver_for
 from .base import ForceEstimate, Measurement
-from .eaob import gate_threshold
+from .eaob import ExtendedActiveObserver, gate_threshold
 from .ukf_kernels import ukf_step, ukf_work, unscented_weights
 
 #: the EAOB discretisations the unscented form has
@@ -100,6 +100,12 @@ class UnscentedEaob:
         #: the share of Q_d added before the sigma points (`ukf_kernels.ukf_step`)
         self.before = 0.0 if discrete else 0.5
         self._step = driver_for(ukf_step, model)
+
+    @staticmethod
+    def speed(sc: Any, s: float) -> dict[str, Any]:
+        """`teleobs compare`'s tuning scalar: both sides' force process noise times ``s``, as
+        the EAOB's (`ExtendedActiveObserver.speed`)."""
+        return ExtendedActiveObserver.speed(sc, s)
 
     @classmethod
     def from_scenario(cls, sc: Any, model: ManipulatorModel, side: str,

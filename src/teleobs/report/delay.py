@@ -14,18 +14,15 @@ from __future__ import annotations
 
 import html
 import math
-import multiprocessing
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .. import _signals
 from .._files import to_csv
-from ..batch.jobs import available_cores
+from ..batch.jobs import available_cores, fork_map
 from ..scenarios import load_scenario
 from ..simulation import Trajectory, simulate
 from ..simulation.runner import check_oscillation
@@ -174,21 +171,7 @@ def study(out_dir: str | Path, jobs: int | None, seeds: int = 10,
             progress(len(runs), len(tasks), f"{row['method']} {row['delay_ms']:g} ms "
                      f"{row['loss_pct']:g}% seed={row['seed']}")
 
-    if jobs == 1:
-        for task in tasks:
-            take(_run_task(task))
-    else:
-        fork = multiprocessing.get_context("fork")
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=fork,
-                                   initializer=_signals.worker_defaults)
-        try:
-            with _signals.blocked():  # map submits every task now: the workers fork here
-                rows = pool.map(_run_task, tasks, chunksize=4)
-            for row in rows:
-                take(row)
-        finally:
-            with _signals.blocked():
-                pool.shutdown(wait=True, cancel_futures=True)
+    fork_map(_run_task, tasks, jobs, take, chunksize=4)
     wall = time.perf_counter() - start
     summary = summarise(runs)
     (out / "runs.csv").write_text(to_csv([{k: r[k] for k in RUN_COLUMNS} for r in runs]))
