@@ -411,17 +411,25 @@ def cmd_compare(args: argparse.Namespace) -> int:
                              f"({', '.join(OBSERVERS)})")
         if not observers:
             return _fail(f"--observers = {args.observers!r}: names no observer")
-    if args.seeds < 2:
-        return _fail(f"--seeds = {args.seeds}: at least 2 are needed for an interval")
+    try:
+        from .compare import study
+
+        study.plan(args.seeds, observers, args.quick)
+    except ValueError as exc:
+        return _fail(str(exc))
     result = compare(args.out, seeds=args.seeds, jobs=args.jobs, observers=observers,
                      quick=args.quick, force=args.force, command=_command_line(args))
     for c in result["calibrations"]:
         state = "matched" if c["matched"] else f"NOT matched: {c['reason']}"
-        print(f"  {c['observer']:9s} factor {c['scale']:.4g}: t50 {c['t50_ms']:.2f} ms "
-              f"({state})")
+        print(f"  {c['observer']:9s} {c['preset']:14s} {c['side']:6s} factor "
+              f"{c['scale']:.4g}: t50 {c['t50_ms']:.2f} ms ({state})")
     v = result["verdict"]
-    print(f"at matched delay the EAOB wins {len(v['wins'])}, loses {len(v['losses'])} "
-          f"(compare.md says where); {result['seconds']:.0f} s")
+    if observers is not None and "eaob" not in observers:
+        print("the EAOB was not among the observers: no verdict")
+    else:
+        print(f"at matched delay the EAOB wins {len(v['wins'])}, loses {len(v['losses'])}, "
+              f"ties {len(v['ties'])} (compare.md says where)")
+    print(f"{result['seconds']:.0f} s")
     print(f"wrote {args.out}/compare.html, compare.md, compare.csv, calibration.csv"
           + (", front.csv, front.png" if result["front"] else ""))
     return 0

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from teleobs.compare import openloop as ol
+from teleobs.compare import study
 from teleobs.observers.eso import T50_TIMES_OMEGA
 
 
@@ -64,13 +65,15 @@ def test_t50_is_the_analytic_value(observer, overrides, analytic):
 
 @pytest.mark.parametrize("observer", ["eaob", "eso", "momentum", "sta"])
 def test_the_exact_model_is_unbiased_and_finds_no_force_where_there_is_none(observer):
-    """As published: the step's bias five time constants after it is below 0.02 N, and a
-    swinging arm without force gives |f̂| < 1e-3 N. (nicosia and eaob-ukf do not: compare
-    reports it, `test_page`.)"""
-    step = ol.run("step", observer, duration=5.0)
-    t50 = ol.t50(step)
+    """As published: the step's bias five time constants after it is below 0.02 N, it does
+    not drift, and a swinging arm without force gives |f̂| < 1e-3 N. (nicosia and eaob-ukf
+    do not: compare reports it, `test_study`.)"""
+    t50 = ol.t50(ol.run("step", observer, duration=8.0))
+    step = ol.run("step", observer, duration=study.open_duration(t50))
     m = ol.measure(step, t50)
+    assert m["window"]
     assert math.isfinite(m["bias"]) and m["bias"] < 0.02, m["bias"]
+    assert m["drift"] < 0.02
     zero = ol.run("zero", observer)
     assert zero.status == "ok"
     assert np.abs(zero.f_hat).max() < 1e-3
@@ -98,15 +101,21 @@ def test_noise_std_is_measured_against_the_noise_free_run_and_seeds_repeat():
     assert m["rmse"][0] == pytest.approx(np.sqrt(np.mean((a.f_hat - a.f) ** 2)), rel=1e-12)
 
 
-def test_a_wrong_inertia_biases_the_fixed_model_observers_and_not_the_eaob():
-    """The inertia case: every model's θ̂ 20% high while the arm swings."""
-    def bias(observer):
-        step = ol.run("step", observer, duration=5.0)
-        t50 = ol.t50(step)
-        return ol.measure(ol.run("inertia", observer, duration=5.0), t50)["bias"]
+def test_a_wrong_inertia_misleads_the_fixed_model_observers_and_not_the_eaob():
+    """The inertia case: the step on an arm swinging ±0.5 rad, clear of the singularity, every
+    model's θ̂ 20% high. With the exact model the ESO's settled error is small; with the wrong
+    one it is large, and the EAOB's (which estimates θ) stays small."""
+    def error(observer, scale):
+        t50 = ol.t50(ol.run("step", observer, duration=8.0))
+        r = ol.run("inertia", observer, {"model.theta_scale": scale},
+                   duration=study.open_duration(t50))
+        assert np.abs(np.sin(r.q[:, 1])).min() > 0.5  # q2 stays away from 0 and π
+        return ol.measure(r, t50, periodic=True)["error"]
 
-    assert bias("eso") > 0.2
-    assert bias("eaob") < 0.5 * bias("eso")
+    assert error("eso", 1.0) < 0.05
+    wrong = error("eso", 1.2)
+    assert wrong > 0.2
+    assert error("eaob", 1.2) < 0.25 * wrong
 
 
 def test_an_observer_that_gives_up_counts_as_diverged(monkeypatch):

@@ -6,14 +6,16 @@ import math
 
 import pytest
 
+from teleobs.batch.stats import summarise
 from teleobs.cli import main
-from teleobs.compare import page, study, tuning
+from teleobs.compare import page, study
 from teleobs.scenarios import load_scenario
 
 
 def _row(case, observer, rmse, bias=math.nan, tuning_="matched", loop="open", max_abs=0.0):
     return {"case": case, "loop": loop, "observer": observer, "tuning": tuning_, "scale": 1.0,
-            "t50_ms": 50.0, "overshoot_pct": 0.0, "bias_N": bias, "rmse_N": rmse,
+            "t50_ms": 50.0, "overshoot_pct": 0.0, "bias_N": bias, "drift_N": 0.0,
+            "error_N": bias, "scale_master": math.nan, "rmse_N": rmse,
             "rmse_ci_N": 0.1, "noise_std_N": math.nan, "noise_std_ci_N": math.nan,
             "rmse_master_N": math.nan, "rmse_master_ci_N": math.nan, "max_abs_N": max_abs,
             "runs": 3, "engine": "reference", "status": "ok"}
@@ -22,21 +24,36 @@ def _row(case, observer, rmse, bias=math.nan, tuning_="matched", loop="open", ma
 def test_the_verdict_names_the_best_rival_with_the_ratio():
     rows = [_row("step", "eaob", 2.0), _row("step", "eso", 1.0), _row("step", "sta", 4.0),
             _row("step", "eaob", 0.1, tuning_="published"),  # not at matched delay: ignored
+            _row("sine", "eaob", 1.0), _row("sine", "eso", 1.15),  # intervals overlap: a tie
             _row("inertia", "eaob", 1.0, bias=0.05), _row("inertia", "eso", 3.0, bias=0.5),
+            _row("inertia", "sta", 0.5, bias=0.01),
             _row("paper/both", "eaob", math.nan, loop="closed"),
-            _row("paper/both", "nicosia", 2.5, loop="closed")]
-    rows[6]["status"] = "diverged 1/1"
-    front = [{"observer": "eaob", "t50_ms": 49.0, "noise_std_N": 3.0},
-             {"observer": "eaob", "t50_ms": 80.0, "noise_std_N": 1.0},
-             {"observer": "eso", "t50_ms": 51.0, "noise_std_N": 2.0}]
+            _row("paper/both", "nicosia", 2.5, loop="closed"),
+            _row("paper/nominal", "eaob", 2.0, loop="closed"),
+            _row("paper/nominal", "eso", 1.0, loop="closed")]
+    rows[8]["status"] = "diverged 3/10"  # sta's inertia runs: its RMSE is of survivors
+    rows[9]["status"] = "diverged 1/1"
+    rows[12]["status"] = "diverged 1/1 (from 0.05 s)"
+    rows[12]["rmse_N"] = math.nan
+    front = [{"observer": "eaob", "t50_ms": 49.0, "noise_std_N": 3.0, "bias_N": 0.0},
+             {"observer": "eaob", "t50_ms": 80.0, "noise_std_N": 1.0, "bias_N": 0.0},
+             {"observer": "eso", "t50_ms": 51.0, "noise_std_N": 2.0, "bias_N": 1e-8}]
     v = page.verdict(rows, front)
-    assert v["losses"][0] == ("step: RMSE 2 N against eso's 1 N, the best of the others "
-                              "(2.00×)")
-    assert v["wins"][0].startswith("inertia: RMSE 1 N against eso's 3 N")
-    assert "paper/both: no RMSE (diverged 1/1); best nicosia 2.5 N" in v["losses"]
-    assert "bias under a 20% inertia error: 0.05 N against eso's 0.5 N" in v["wins"]
+    assert v["losses"][0] == ("step: RMSE 2 ± 0.1 N against eso's 1 ± 0.1 N, the best of "
+                              "the others (2.00×)")
+    assert v["ties"] == ["sine: RMSE 1 ± 0.1 N against eso's 1.15 ± 0.1 N, the best of the "
+                         "others (0.87×)"]
+    assert v["wins"][0] == ("inertia: RMSE 1 ± 0.1 N against eso's 3 ± 0.1 N, the best of "
+                            "the others (0.33×); not ranked: sta (diverged 3/10)")
+    assert "paper/both: eaob diverged 1/1; best nicosia 2.5 N" in v["losses"]
+    assert ("paper/nominal: RMSE 2 N, the only one to complete; not ranked: eso (diverged "
+            "1/1 (from 0.05 s))") in v["wins"]
+    # the settled error under the wrong inertia: sta's 0.01 is the best rival's
+    assert ("noise-free error under a 20% inertia error (settled RMS): 0.05 N against sta's "
+            "0.01 N") in v["losses"]
     # the front point nearest 50 ms, not the quietest
     assert v["losses"][-1].startswith("noise at t50 ≈ 49 ms: std 3 N against eso's 2 N")
+    assert page.verdict(rows, front, tuning_="published")["wins"] == []
 
 
 def test_accuracy_flags_what_misses_the_bounds():
@@ -46,17 +63,6 @@ def test_accuracy_flags_what_misses_the_bounds():
     assert text[0].endswith("below 0.02 N") and "NOT" not in text[0]
     assert "NOT below 0.02 N" in text[1]
     assert "NOT below 0.001 N" in text[2] and "NOT" not in text[3]
-
-
-def test_front_factors_aim_at_the_front_t50s_from_the_two_tunings():
-    """t50 ∝ s^−γ: with the published t50 at s = 1 and 50 ms at s_m, γ = log(t_p/t_m)/log s_m
-    and the factors give t50 = r × 50 ms on that power law."""
-    cal = tuning.Calibration("x", 16.0, 0.05, 5)
-    scales = study.front_scales(cal, {"t50": 0.2})  # γ = log 4 / log 16 = 1/2
-    for r, s in zip(study.FRONT, scales, strict=True):
-        assert 0.2 * s ** -0.5 == pytest.approx(r * 0.05, rel=1e-12)
-    assert study.front_scales(tuning.Calibration("x", 1.0, 0.05, 1), {"t50": 0.05}) == \
-        pytest.approx(list(1.0 / r for r in study.FRONT))
 
 
 def test_seeds_only_where_there_are_random_draws():
@@ -70,11 +76,13 @@ def test_the_plan_refuses_bad_requests():
         study.plan(observers=["kalman"])
     with pytest.raises(ValueError, match="at least 2"):
         study.plan(seeds=1)
+    with pytest.raises(ValueError, match="'eso' is named twice"):
+        study.plan(observers=["eso", "momentum", "eso"])
 
 
-def test_the_tables_do_not_depend_on_the_workers():
-    p = study.Plan(observers=("eso",), open_cases=("step",), closed_cases=("paper/noise",),
-                   seeds=2, closed_duration=0.3, front=False)
+def test_the_tables_do_not_depend_on_the_workers_and_hold_the_runs_numbers():
+    p = study.Plan(observers=("nicosia",), open_cases=("step",),
+                   closed_cases=("paper/noise",), seeds=3, closed_duration=0.5, front=False)
     one, two = study.run(p, jobs=1), study.run(p, jobs=2)
     t1, t2 = study.tables(one), study.tables(two)
     assert repr(t1) == repr(t2)
@@ -82,8 +90,22 @@ def test_the_tables_do_not_depend_on_the_workers():
     assert [(r["case"], r["tuning"]) for r in rows] == [
         ("step", "published"), ("step", "matched"), ("paper/noise", "published"),
         ("paper/noise", "matched")]
-    assert rows[2]["runs"] == 2 and rows[0]["runs"] == 3
+    assert rows[2]["runs"] == 3 and rows[0]["runs"] == 4
     assert abs(rows[1]["t50_ms"] - 50.0) < 0.5
+    # a row's mean and interval are those of its runs (nicosia as published completes)
+    runs = [r for r in one["closed"] if r["tuning"] == "published"]
+    assert len({r["rmse"] for r in runs}) == 3  # three seeds, three runs
+    s = summarise([{"x": [r["rmse"]]} for r in runs], "x")
+    assert rows[2]["rmse_N"] == s.mean[0] and rows[2]["rmse_ci_N"] == s.half_width[0] > 0
+    o = next(r for r in one["open"] if r["tuning"] == "matched")
+    assert rows[1]["rmse_N"] == pytest.approx(sum(o["rmse"]) / 3, rel=1e-12)
+    # matched closed loop: each side's gains at the calibrated factor of the preset's own
+    cal = one["calibrations"][("nicosia", "paper/noise", "slave")]
+    sc = load_scenario("paper/noise")
+    over = one["overrides"][("nicosia", "paper/noise", "matched")]
+    assert over["nicosia.slave.K1"] == pytest.approx([k * cal.scale for k in sc.nicosia.slave.K1])
+    assert over["nicosia.slave.K2"] == pytest.approx(
+        [k * cal.scale ** 2 for k in sc.nicosia.slave.K2])
 
 
 @pytest.mark.slow
@@ -91,7 +113,8 @@ def test_compare_writes_every_file_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert main(["compare", "--quick", "--observers", "eso,momentum", "--out", str(out)]) == 0
     said = capsys.readouterr().out
-    assert "eso       factor" in said and "(matched)" in said
+    assert "eso       paper/noise    slave  factor" in said and "(matched)" in said
+    assert "the EAOB was not among the observers" in said
     for name in ("compare.csv", "compare.md", "compare.html", "calibration.csv", "front.csv",
                  "front.png", "front.pdf"):
         assert (out / name).stat().st_size > 0, name
@@ -105,6 +128,8 @@ def test_compare_writes_every_file_and_refuses_to_overwrite(tmp_path, capsys):
         assert t50s == sorted(t50s, reverse=True)  # a larger factor is faster
         assert min(t50s) < 30 and max(t50s) > 150
     cal = list(csv.DictReader((out / "calibration.csv").open()))
+    assert {(c["observer"], c["preset"]) for c in cal} == {
+        (o, p) for o in ("eso", "momentum") for p in ("paper/noise", *study.CLOSED)}
     assert all(c["matched"] == "True" and abs(float(c["t50_ms"]) - 50) < 1 for c in cal)
     html = (out / "compare.html").read_text()
     assert "Where the EAOB wins" in html and "noise–delay front" in html
@@ -118,6 +143,7 @@ def test_compare_writes_every_file_and_refuses_to_overwrite(tmp_path, capsys):
     (["--observers", "eso,kalman"], "--observers: 'kalman' is not an observer"),
     (["--observers", ","], "names no observer"),
     (["--seeds", "1"], "--seeds = 1: at least 2"),
+    (["--observers", "eso,eso"], "'eso' is named twice"),
 ])
 def test_bad_requests_are_one_line_errors(tmp_path, capsys, args, message):
     out = tmp_path / "x"

@@ -17,9 +17,7 @@ def test_every_observer_has_a_speed_factor_that_speeds_its_step(observer):
     """``speed(sc, s)`` gives scenario keys that load, ``s = 1`` changes nothing, and doubling
     ``s`` shortens the noise-free step's t50."""
     base = openloop.base_scenario(observer)
-    same = load_scenario("paper/nominal", {"observer": observer, "robot.q0": list(openloop.Q0),
-                                           **OBSERVERS[observer].speed(base, 1.0)})
-    assert same == base
+    assert openloop.base_scenario(observer, OBSERVERS[observer].speed(base, 1.0)) == base
     slow, fast = tuning.step_t50(observer, 1.0, 2.0), tuning.step_t50(observer, 2.0, 2.0)
     assert math.isfinite(fast) and (not math.isfinite(slow) or fast < 0.95 * slow)
 
@@ -48,12 +46,35 @@ def test_the_eso_is_matched_to_50_ms_and_the_result_repeats():
 
 def test_a_factor_that_cannot_reach_the_target_is_reported(monkeypatch):
     """A t50 that saturates at 80 ms, and one that jumps over 50 ms: no match, a reason."""
-    monkeypatch.setattr(tuning, "step_t50", lambda o, s, d=None: 0.08 + 0.1 / s)
+    monkeypatch.setattr(tuning, "step_t50", lambda o, s, d=None, **kw: 0.08 + 0.1 / s)
     cal = tuning.calibrate("eso")
     assert not cal.matched and cal.reason.startswith("t50 still 80.0 ms")
-    monkeypatch.setattr(tuning, "step_t50", lambda o, s, d=None: 0.2 if s < 3.0 else 0.02)
+    assert cal.first_t50 == pytest.approx(0.18)
+    monkeypatch.setattr(tuning, "step_t50", lambda o, s, d=None, **kw: 0.2 if s < 3.0 else 0.02)
     cal = tuning.calibrate("eso")
     assert not cal.matched and "jumps" in cal.reason
-    monkeypatch.setattr(tuning, "step_t50", lambda o, s, d=None: math.nan)
+    monkeypatch.setattr(tuning, "step_t50", lambda o, s, d=None, **kw: math.nan)
     cal = tuning.calibrate("eso")
-    assert not cal.matched and "never reaches half the step" in cal.reason
+    assert not cal.matched and "never reaches half its height" in cal.reason
+
+
+def test_a_run_that_diverges_counts_as_too_fast(monkeypatch):
+    """t50 = 0.4/s, and the run diverges above s = 10: the bracket stops there and the
+    bisection finds s = 8."""
+    monkeypatch.setattr(tuning, "step_t50", lambda o, s, d=None, **kw:
+                        0.4 / s if s <= 10 else tuning.DIVERGED)
+    cal = tuning.calibrate("eso")
+    assert cal.matched and cal.scale == pytest.approx(8.0, rel=0.02)
+
+
+def test_each_side_is_matched_where_the_sides_are_tuned_apart():
+    """The EAOB's master and slave have their own Q: `matched` takes each side's keys at its
+    own factor; the ESO's one key serves both."""
+    assert tuning.sides("eaob", "paper/nominal") == ("master", "slave")
+    assert tuning.sides("eso", "paper/nominal") == ("slave",)
+    cals = {"master": tuning.Calibration("eaob", 4.0, 0.05, 1, side="master"),
+            "slave": tuning.Calibration("eaob", 9.0, 0.05, 1)}
+    got = tuning.matched("eaob", "paper/nominal", cals)
+    sc = load_scenario("paper/nominal")
+    assert got["eaob.master.Q"][4] == pytest.approx(4.0 * sc.eaob.master.Q[4])
+    assert got["eaob.slave.Q"][4] == pytest.approx(9.0 * sc.eaob.slave.Q[4])

@@ -1,21 +1,25 @@
-"""Open-loop cases of `teleobs compare`: one slave-side observer watching one true arm.
+"""Open-loop cases of `teleobs compare`: one observer watching one true arm.
 
 The arm is the paper's 2-DOF arm at ``Q0`` (away from the singularity at q = 0) with the true
-θ. The harness, not a controller, chooses the torque: over each sample period it holds
-``τ = g(q_k) + τ_motion(t_k)`` and the external force ``f_k`` (zero-order hold, as the torque);
-the arm is integrated with ``τ − Jᵀ(q_k) f_k`` (the slave's sign, (15b)) and the observer is
-told ``τ`` only. The cases (`CASES`):
+θ, and the observer has `PRESET`'s tuning (the paper's for the noisy runs' σ² = 1e-5). The
+step alone also runs on another preset's arm and tuning, on either side (the matched-delay
+calibration of each closed-loop preset, `tuning`). The harness, not a controller, chooses the
+torque: over each sample period it holds ``τ = g(q_k) − s Jᵀ(q_k) f_k + τ_swing(t_k)`` and
+the force ``f_k`` (zero-order hold, as the torque); the arm feels ``τ + s Jᵀ(q_k) f_k``
+(s = −1 on the slave, +1 on the master, (15)) and the observer is told ``τ`` only. The cases
+(`CASES`):
 
-- ``step``: ``f = F`` from ``T_STEP`` on, and ``τ_motion = −Jᵀ(q_k) f_k`` holds the arm still;
-- ``sine``: ``f = F sin(2π t)`` (1 Hz), the arm held the same way;
-- ``zero``: no force, the arm swung by ``τ_motion = (0.8 sin 2t, 0.5 cos 3t)`` N·m;
-- ``inertia``: the step of ``step`` on the swinging arm of ``zero``, every model's θ̂ 20% high
-  (``model.theta_scale = 1.2``): only the EAOB estimates θ.
+- ``step``: ``f = F`` from ``T_STEP`` on, the arm held still;
+- ``sine``: ``f = F sin(2π t)`` (1 Hz), the arm held still;
+- ``zero``: no force, the arm swung by ``τ_swing = (0.8 sin 2t, 0.5 cos 3t)`` N·m, ±0.5 rad
+  about ``Q0``;
+- ``inertia``: the step on the same swing (the arm moves as in ``zero``), every model's θ̂
+  20% high (``model.theta_scale = 1.2``): only the EAOB estimates θ.
 
-Measures of one run (`measure`): t50 (of the step's `progress`, f̂ projected on F, linear
-between samples), overshoot, bias (the mean error over the settled window, from ``T_STEP`` +
-five time constants ``t50 / ln 2``), RMSE over the whole run, and, against the noise-free run
-of the same case, the noise's standard deviation in f̂ over the settled window.
+Measures (`measure`): t50 (of the step's `progress`, f̂ projected on F, linear between
+samples), overshoot, bias and drift over the settled window (from ``T_STEP`` + five time
+constants ``t50 / ln 2``), RMSE over the whole run, and, against the noise-free run of the
+same case, the noise's standard deviation in f̂ over the settled window.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from ..interaction.environment import Spring
 from ..observers import OBSERVERS, Measurement
 from ..plant import JointState, PositionSensor, RobotPlant
 from ..scenarios import Scenario, load_scenario
-from ..simulation.build import SLAVE, build_model, true_theta
+from ..simulation.build import MASTER, SLAVE, build_model, true_theta
 
 CASES: dict[str, str] = {
     "step": "force step F = (2, −1.5) N at 0.2 s, arm held still",
@@ -49,22 +53,39 @@ MIN_WINDOW = 0.25
 LIMIT = 1e4  # N: a larger |f̂| counts as diverged
 
 
-def base_scenario(observer: str, overrides: dict[str, Any] | None = None) -> Scenario:
-    """The scenario the open-loop observer is built from: ``paper/nominal`` at ``Q0`` with
-    ``observer`` and ``overrides`` (its tuning)."""
-    return load_scenario("paper/nominal", {"observer": observer, "robot.q0": list(Q0),
-                                           **(overrides or {})})
+#: the preset whose observer tuning the open-loop cases use: the paper's for σ² = 1e-5
+PRESET = "paper/noise"
+_F3 = (2.0, -1.5, 1.0)
 
 
-def _force(case: str, t: float) -> np.ndarray:
+def base_scenario(observer: str, overrides: dict[str, Any] | None = None,
+                  preset: str = PRESET) -> Scenario:
+    """The scenario an open-loop observer is built from: ``preset``'s tuning with
+    ``observer``, the exact model (``model.theta_scale = 1``, no slave payload), the 2-DOF arm
+    at ``Q0`` (another arm at its own ``robot.q0``), then ``overrides``."""
+    base = load_scenario(preset)
+    fixed: dict[str, Any] = {"observer": observer, "model.theta_scale": 1.0,
+                             "robot.slave_theta": []}
+    if base.robot.kind == "planar2r":
+        fixed["robot.q0"] = list(Q0)
+    return load_scenario(preset, {**fixed, **(overrides or {})})
+
+
+def force_vector(m: int) -> np.ndarray:
+    """The step's force on ``m`` task axes: ``F`` on the 2-DOF arm, (2, −1.5, 1) N cut to m."""
+    return np.array(_F3[:m], dtype=float)
+
+
+def _force(case: str, t: float, Fm: np.ndarray) -> np.ndarray:
     if case in ("step", "inertia"):
-        return F.copy() if t >= T_STEP - 1e-9 else np.zeros(2)
+        return Fm.copy() if t >= T_STEP - 1e-9 else np.zeros(Fm.size)
     if case == "sine":
-        return F * math.sin(2.0 * math.pi * t)
-    return np.zeros(2)
+        return Fm * math.sin(2.0 * math.pi * t)
+    return np.zeros(Fm.size)
 
 
-def _motion(case: str, t: float) -> np.ndarray:
+def _swing(case: str, t: float) -> np.ndarray:
+    """The 2-DOF arm's swing torque (N·m): ±0.5 rad about ``Q0``, clear of q2 = 0."""
     if case in ("zero", "inertia"):
         return np.array([0.8 * math.sin(2.0 * t), 0.5 * math.cos(3.0 * t)])
     return np.zeros(2)
@@ -72,72 +93,95 @@ def _motion(case: str, t: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class OpenLoopRun:
-    """Time-major signals of one open-loop run: ``t`` (steps,), true ``f`` and estimate
-    ``f_hat`` (steps, m) in N; ``status`` ``"ok"`` or ``"diverged"`` (an estimate non-finite
-    or above `LIMIT`, or the observer gave up, e.g. a covariance no longer positive definite;
-    the signals then stop before that sample, and ``reason`` says why)."""
+    """Time-major signals of one open-loop run: ``t`` (steps,), the joint positions ``q``
+    (steps, n), true ``f`` and estimate ``f_hat`` (steps, m) in N, the step's force ``step``
+    (m,); ``status`` ``"ok"`` or ``"diverged"`` (an estimate non-finite or above `LIMIT`, or
+    the observer gave up, e.g. a covariance no longer positive definite; the signals then
+    stop before that sample, and ``reason`` says why)."""
 
     t: np.ndarray
     f: np.ndarray
     f_hat: np.ndarray
     status: str
     reason: str = ""
+    q: np.ndarray | None = None
+    step: np.ndarray | None = None
 
 
 def run(case: str, observer: str, overrides: dict[str, Any] | None = None,
-        seed: int | None = None, duration: float = DURATION) -> OpenLoopRun:
-    """One open-loop run of ``case`` (`CASES`); ``seed`` None: noise-free, else σ² = `SIGMA2`
-    from ``numpy.random.default_rng(seed)``."""
+        seed: int | None = None, duration: float = DURATION, preset: str = PRESET,
+        side: str = "slave") -> OpenLoopRun:
+    """One open-loop run of ``case`` (`CASES`) with ``side``'s observer of ``preset``'s
+    tuning (`base_scenario`); ``seed`` None: noise-free, else σ² = `SIGMA2` from
+    ``numpy.random.default_rng(seed)``. The arm feels ``τ + s Jᵀ f`` (s = −1 on the slave,
+    +1 on the master, as in (15)) and the observer is told ``τ``."""
     if case not in CASES:
         raise ValueError(f"case = {case!r}: not one of {', '.join(CASES)}")
+    if side not in ("master", "slave"):
+        raise ValueError(f"side = {side!r}: not master or slave")
     extra = {"model.theta_scale": 1.2} if case == "inertia" else {}
-    sc = base_scenario(observer, {**extra, **(overrides or {})})
+    sc = base_scenario(observer, {**extra, **(overrides or {})}, preset)
     sc = dataclasses.replace(sc, duration=duration)
     model = build_model(sc)
     truth = model.instance()
-    theta = true_theta(sc, "slave")
-    plant = RobotPlant(model.instance(), theta, Spring(0.0, np.zeros(2)), SLAVE, 4)
-    obs = OBSERVERS[observer].from_scenario(sc, model.instance(), "slave", SLAVE)
+    n, m = truth.nq, truth.n_task
+    if case in ("zero", "inertia") and (n, m) != (2, 2):
+        raise ValueError(f"case {case!r} swings the 2-DOF arm: not for {preset}'s arm")
+    sign = SLAVE if side == "slave" else MASTER
+    theta = true_theta(sc, side)
+    plant = RobotPlant(model.instance(), theta, Spring(0.0, np.zeros(m)), sign, 4)
+    obs = OBSERVERS[observer].from_scenario(sc, model.instance(), side, sign)
     sensor = PositionSensor(SIGMA2 if seed is not None else 0.0)
     rng = np.random.default_rng(0 if seed is None else seed)
+    Fm = force_vector(m)
     dt, steps = sc.dt, int(round(duration / sc.dt)) + 1
-    x = JointState(np.array(Q0, float), np.zeros(2))
+    x = JointState(np.array(sc.robot.q0, float), np.zeros(n))
     state = obs.init(x.q.copy(), x.v.copy(), 0.0)
-    t_out, f_out, fh_out = np.zeros(steps), np.zeros((steps, 2)), np.zeros((steps, 2))
-    held, status, reason = np.zeros(2), "ok", ""
+    t_out, q_out = np.zeros(steps), np.zeros((steps, n))
+    f_out, fh_out = np.zeros((steps, m)), np.zeros((steps, m))
+    held, status, reason = np.zeros(n), "ok", ""
     k = 0
     for k in range(steps):
         t = k * dt
         y = sensor.measure(x.q, rng)
-        f_now = _force(case, t)
+        f_now = _force(case, t, Fm)
         try:
             state, est = obs.step(state, Measurement(t, y, held))
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             status, reason = "diverged", f"{type(exc).__name__}: {exc}"
             break
-        t_out[k], f_out[k], fh_out[k] = t, f_now, est.f
+        t_out[k], q_out[k], f_out[k], fh_out[k] = t, x.q, f_now, est.f
         if not (np.isfinite(est.f).all() and np.abs(est.f).max() <= LIMIT):
             status, reason = "diverged", f"|f̂| above {LIMIT:g} N or not finite"
             break
-        J = truth.jacobian(x.q)
-        motion = _motion(case, t)
-        if case in ("step", "sine"):
-            motion = motion + J.T @ f_now  # τ_motion = −s Jᵀ f: the arm stays where it is
-        held = truth.gravity(x.q, theta) + motion
-        # the arm feels τ + s Jᵀ f with s = −1, both held over the period
-        x = plant.step(x, held - J.T @ f_now, t, dt)
+        # s Jᵀ f: the force's joint torque over the period, which τ cancels (the arm is held
+        # still, or swings as without the force)
+        ext = sign * truth.jacobian(x.q).T @ f_now
+        held = truth.gravity(x.q, theta) - ext
+        if n == 2 and m == 2:
+            held = held + _swing(case, t)
+        x = plant.step(x, held + ext, t, dt)
     else:
         k = steps
-    n = k if status == "diverged" else steps
-    return OpenLoopRun(t_out[:n], f_out[:n], fh_out[:n], status, reason)
+    n_out = k if status == "diverged" else steps
+    return OpenLoopRun(t_out[:n_out], f_out[:n_out], fh_out[:n_out], status, reason,
+                       q_out[:n_out], Fm)
 
 
-def progress(r: OpenLoopRun, step: np.ndarray = F) -> np.ndarray:
-    """The estimate's progress along the step, ``f̂·F / ‖F‖²`` (1 when f̂ = F), (steps,)."""
-    return r.f_hat @ step / float(step @ step)
+def progress(r: OpenLoopRun, step: np.ndarray | None = None) -> np.ndarray:
+    """The estimate's progress along the step, ``f̂·F / ‖F‖²`` (1 when f̂ = F), (steps,);
+    ``F`` the run's own step unless given."""
+    F_ = _step_of(r, step)
+    return r.f_hat @ F_ / float(F_ @ F_)
 
 
-def t50(r: OpenLoopRun, step: np.ndarray = F, t0: float = T_STEP) -> float:
+def _step_of(r: OpenLoopRun, step: np.ndarray | None) -> np.ndarray:
+    if step is not None:
+        return step
+    return r.step if r.step is not None else F
+
+
+def t50(r: OpenLoopRun, step: np.ndarray | None = None, t0: float = T_STEP) -> float:
     """The time from ``t0`` at which `progress` first reaches 1/2 (linear between samples);
     NaN when it never does."""
     after = r.t >= t0 - 1e-9
@@ -153,7 +197,7 @@ def t50(r: OpenLoopRun, step: np.ndarray = F, t0: float = T_STEP) -> float:
     return float(t[i - 1] + (0.5 - a) / (b - a) * (t[i] - t[i - 1]) - t0)
 
 
-def overshoot(r: OpenLoopRun, step: np.ndarray = F, t0: float = T_STEP) -> float:
+def overshoot(r: OpenLoopRun, step: np.ndarray | None = None, t0: float = T_STEP) -> float:
     """Largest `progress` − 1 after ``t0`` (0 when f̂ never passes F along it)."""
     x = progress(r, step)[r.t >= t0 - 1e-9]
     return float(max(0.0, x.max() - 1.0)) if x.size else math.nan
@@ -169,19 +213,33 @@ def settled(r: OpenLoopRun, t_50: float) -> np.ndarray:
     return window
 
 
-def measure(clean: OpenLoopRun, t_50: float, noisy: list[OpenLoopRun] | None = None
-            ) -> dict[str, Any]:
-    """The numbers of one case for one observer and tuning: the noise-free run's bias (largest
-    axis's |mean error| over `settled`), RMSE (whole run) and, per noisy run (same case, same
-    length), RMSE and the noise std (RMS over axes of the std of f̂_noisy − f̂_clean over the
-    settled window). ``t_50``: the observer's step t50 for this tuning (sets the window)."""
+def measure(clean: OpenLoopRun, t_50: float, noisy: list[OpenLoopRun] | None = None,
+            periodic: bool = False) -> dict[str, Any]:
+    """The numbers of one case for one observer and tuning. From the noise-free run over the
+    settled window (`settled`; ``window`` says whether there is one): the ``error`` (RMS over
+    axes and samples), and, unless the case is ``periodic`` (a force or a swing that repeats,
+    whose mean over a window of no whole number of periods means nothing), the ``bias`` (the
+    largest axis's |mean error|) and the ``drift`` (the largest axis's change of the mean
+    error from the window's first half to its second); the RMSE over the whole run. Per noisy
+    run (same case, same length): RMSE and the noise std (RMS over axes of the std of
+    f̂_noisy − f̂_clean over the settled window). ``t_50``: the observer's step t50 for this
+    tuning (it sets the window)."""
     w = settled(clean, t_50)
     err = clean.f_hat - clean.f
     failed = [r.reason for r in [clean, *(noisy or [])] if r.status != "ok"]
+    bias = drift = error = math.nan
+    if w.any():
+        e = err[w]
+        error = float(np.sqrt(np.mean(e ** 2)))
+        if not periodic:
+            half = e.shape[0] // 2
+            bias = float(np.abs(e.mean(axis=0)).max())
+            drift = float(np.abs(e[half:].mean(axis=0) - e[:half].mean(axis=0)).max())
     out: dict[str, Any] = {
         "status": clean.status, "reason": failed[0] if failed else "",
+        "window": bool(w.any()),
         "rmse_clean": float(np.sqrt(np.mean(err ** 2))) if err.size else math.nan,
-        "bias": float(np.abs(err[w].mean(axis=0)).max()) if w.any() else math.nan,
+        "error": error, "bias": bias, "drift": drift,
         "rmse": [], "noise_std": [], "noisy_status": [],
     }
     for r in noisy or []:
@@ -198,5 +256,6 @@ def measure(clean: OpenLoopRun, t_50: float, noisy: list[OpenLoopRun] | None = N
     return out
 
 
-__all__ = ["CASES", "DURATION", "F", "OpenLoopRun", "Q0", "SIGMA2", "T_STEP", "base_scenario",
-           "measure", "overshoot", "progress", "run", "settled", "t50"]
+__all__ = ["CASES", "DURATION", "F", "OpenLoopRun", "PRESET", "Q0", "SIGMA2", "T_STEP",
+           "base_scenario", "force_vector", "measure", "overshoot", "progress", "run", "settled",
+           "t50"]

@@ -31,28 +31,38 @@ def _pm(mean: float, half: float) -> str:
     return f"{mean:.3g}" + (f" ± {half:.2g}" if math.isfinite(half) and half > 0 else "")
 
 
+def _factor(r: dict[str, Any]) -> str:
+    if math.isfinite(r.get("scale_master", math.nan)):
+        return f"m {_g(r['scale_master'])}, s {_g(r['scale'])}"
+    return _g(r["scale"])
+
+
 def compare_markdown(rows: Sequence[dict[str, Any]]) -> str:
     """``compare.md``'s table: one row per case, observer and tuning."""
     head = ("| case | observer | tuning | factor | t50 (ms) | overshoot (%) | bias (N) | "
-            "RMSE f̂ (N) | noise std (N) | RMSE f̂_h (N) | runs | status |")
-    lines = [head, "|" + "---|" * 12]
+            "drift (N) | settled error (N) | RMSE f̂ (N) | noise std (N) | RMSE f̂_h (N) | "
+            "runs | status |")
+    lines = [head, "|" + "---|" * 14]
     for r in rows:
         lines.append(
-            f"| {r['case']} | {r['observer']} | {r['tuning']} | {_g(r['scale'])} | "
+            f"| {r['case']} | {r['observer']} | {r['tuning']} | {_factor(r)} | "
             f"{_g(r['t50_ms'])} | {_g(r['overshoot_pct'], 2)} | {_g(r['bias_N'], 2)} | "
-            f"{_pm(r['rmse_N'], r['rmse_ci_N'])} | {_pm(r['noise_std_N'], r['noise_std_ci_N'])}"
+            f"{_g(r['drift_N'], 2)} | {_g(r['error_N'], 2)} | "
+            f"{_pm(r['rmse_N'], r['rmse_ci_N'])} | "
+            f"{_pm(r['noise_std_N'], r['noise_std_ci_N'])}"
             f" | {_pm(r['rmse_master_N'], r['rmse_master_ci_N'])} | {r['runs']} | "
             f"{r['status']} |")
     return "\n".join(lines) + "\n"
 
 
 def calibration_markdown(cals: Sequence[dict[str, Any]]) -> str:
-    lines = ["| observer | tuning factor scales | published t50 (ms) | matched factor | "
-             "matched t50 (ms) | runs | matched |", "|" + "---|" * 7]
+    lines = ["| observer | preset | side | tuning factor scales | published t50 (ms) | "
+             "matched factor | matched t50 (ms) | runs | matched |", "|" + "---|" * 9]
     for c in cals:
         ok = "yes" if c["matched"] else f"no: {c['reason']}"
-        lines.append(f"| {c['observer']} | {c['knob']} | {_g(c['published_t50_ms'])} | "
-                     f"{_g(c['scale'], 4)} | {_g(c['t50_ms'], 4)} | {c['runs']} | {ok} |")
+        lines.append(f"| {c['observer']} | {c['preset']} | {c['side']} | {c['knob']} | "
+                     f"{_g(c['published_t50_ms'])} | {_g(c['scale'], 4)} | "
+                     f"{_g(c['t50_ms'], 4)} | {c['runs']} | {ok} |")
     return "\n".join(lines) + "\n"
 
 
@@ -88,63 +98,84 @@ def front_figure(out: Path, front: Sequence[dict[str, Any]]) -> Path:
     return out / "front.png"
 
 
-def _best(rows: Sequence[dict[str, Any]], key: str) -> list[dict[str, Any]]:
-    return sorted((r for r in rows if math.isfinite(r[key])), key=lambda r: r[key])
+def _usable(r: dict[str, Any]) -> bool:
+    """A row the verdict may rank: every run completed (``ok``, or ``unsettled`` in closed
+    loop, which completed) and the RMSE known."""
+    status = str(r["status"]).split(";")[0]
+    done = status == "ok" or (r["loop"] == "closed" and "diverged" not in status)
+    return done and math.isfinite(r["rmse_N"])
+
+
+def _apart(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether the two RMSEs' 95% intervals do not overlap (a single run: its value)."""
+    ha = a["rmse_ci_N"] if math.isfinite(a["rmse_ci_N"]) else 0.0
+    hb = b["rmse_ci_N"] if math.isfinite(b["rmse_ci_N"]) else 0.0
+    return abs(a["rmse_N"] - b["rmse_N"]) > ha + hb
 
 
 def verdict(rows: Sequence[dict[str, Any]], front: Sequence[dict[str, Any]],
             observer: str = "eaob", tuning_: str = "matched") -> dict[str, list[str]]:
-    """Where ``observer`` wins and where it loses under ``tuning_``, from the numbers: per case,
-    its RMSE against the best other observer's (naming those without one: diverged); the bias
-    under the wrong inertia; at matched delay also the noise at the front's point nearest
-    50 ms."""
-    wins: list[str] = []
-    losses: list[str] = []
+    """Where ``observer`` wins, loses or ties under ``tuning_``, from the numbers: per case,
+    its RMSE against the best other observer whose runs all completed (the others named);
+    a tie when the two 95% intervals overlap. Also the bias under the wrong inertia and, at
+    matched delay, the noise at the front's point nearest `tuning.TARGET`."""
+    out: dict[str, list[str]] = {"wins": [], "losses": [], "ties": []}
     cases = list(dict.fromkeys(r["case"] for r in rows))
     for c in cases:
         here = [r for r in rows if r["case"] == c and r["tuning"] == tuning_]
         mine = [r for r in here if r["observer"] == observer]
-        others = _best([r for r in here if r["observer"] != observer], "rmse_N")
-        without = [r["observer"] for r in here if r["observer"] != observer
-                   and not math.isfinite(r["rmse_N"])]
-        note = f"; {', '.join(without)}: no RMSE (diverged)" if without else ""
-        if not mine or not others:
-            if mine and math.isfinite(mine[0]["rmse_N"]) and without:
-                wins.append(f"{c}: RMSE {mine[0]['rmse_N']:.3g} N, the only one{note}")
+        if not mine:
             continue
-        me, rival = mine[0], others[0]
-        if not math.isfinite(me["rmse_N"]):
-            losses.append(f"{c}: no RMSE ({me['status']}); best {rival['observer']} "
-                          f"{rival['rmse_N']:.3g} N{note}")
+        me = mine[0]
+        others = sorted((r for r in here if r["observer"] != observer and _usable(r)),
+                        key=lambda r: r["rmse_N"])
+        failed = [f"{r['observer']} ({r['status']})" for r in here
+                  if r["observer"] != observer and not _usable(r)]
+        note = f"; not ranked: {', '.join(failed)}" if failed else ""
+        if not others and not failed:
+            continue  # nobody to compare with
+        if not _usable(me):
+            best = (f"; best {others[0]['observer']} {others[0]['rmse_N']:.3g} N"
+                    if others else "")
+            out["losses"].append(f"{c}: {observer} {me['status']}{best}{note}")
             continue
+        if not others:
+            out["wins"].append(f"{c}: RMSE {me['rmse_N']:.3g} N, the only one to "
+                               f"complete{note}")
+            continue
+        rival = others[0]
         ratio = me["rmse_N"] / rival["rmse_N"] if rival["rmse_N"] > 0 else math.inf
-        text = (f"{c}: RMSE {me['rmse_N']:.3g} N against {rival['observer']}'s "
-                f"{rival['rmse_N']:.3g} N, the best of the others ({ratio:.2f}×){note}")
-        (wins if ratio < 1.0 else losses).append(text)
-    inertia = [r for r in rows if r["case"] == "inertia" and r["tuning"] == tuning_]
+        text = (f"{c}: RMSE {_pm(me['rmse_N'], me['rmse_ci_N'])} N against "
+                f"{rival['observer']}'s {_pm(rival['rmse_N'], rival['rmse_ci_N'])} N, the "
+                f"best of the others ({ratio:.2f}×){note}")
+        key = "ties" if not _apart(me, rival) else ("wins" if ratio < 1.0 else "losses")
+        out[key].append(text)
+    inertia = [r for r in rows if r["case"] == "inertia" and r["tuning"] == tuning_
+               and math.isfinite(r["error_N"])]
     mine_i = [r for r in inertia if r["observer"] == observer]
-    if mine_i and math.isfinite(mine_i[0]["bias_N"]):
-        rivals = _best([r for r in inertia if r["observer"] != observer], "bias_N")
-        if rivals:
-            me, rival = mine_i[0], rivals[0]
-            text = (f"bias under a 20% inertia error: {me['bias_N']:.2g} N against "
-                    f"{rival['observer']}'s {rival['bias_N']:.2g} N")
-            (wins if me["bias_N"] < rival["bias_N"] else losses).append(text)
-    at50: dict[str, dict[str, Any]] = {}
+    rivals = sorted((r for r in inertia if r["observer"] != observer),
+                    key=lambda r: r["error_N"])
+    if mine_i and rivals:
+        me, rival = mine_i[0], rivals[0]
+        text = (f"noise-free error under a 20% inertia error (settled RMS): "
+                f"{me['error_N']:.2g} N against {rival['observer']}'s {rival['error_N']:.2g} N")
+        out["wins" if me["error_N"] < rival["error_N"] else "losses"].append(text)
+    target = 1e3 * tuning.TARGET
+    at: dict[str, dict[str, Any]] = {}
     for r in front if tuning_ == "matched" else []:
         if math.isfinite(r["t50_ms"]) and math.isfinite(r["noise_std_N"]):
-            prev = at50.get(r["observer"])
-            if prev is None or abs(r["t50_ms"] - 50) < abs(prev["t50_ms"] - 50):
-                at50[r["observer"]] = r
-    if observer in at50 and len(at50) > 1:
-        me = at50[observer]
-        rival = min((r for o, r in at50.items() if o != observer),
+            prev = at.get(r["observer"])
+            if prev is None or abs(r["t50_ms"] - target) < abs(prev["t50_ms"] - target):
+                at[r["observer"]] = r
+    if observer in at and len(at) > 1:
+        me = at[observer]
+        rival = min((r for o, r in at.items() if o != observer),
                     key=lambda r: r["noise_std_N"])
         text = (f"noise at t50 ≈ {me['t50_ms']:.0f} ms: std {me['noise_std_N']:.3g} N against "
                 f"{rival['observer']}'s {rival['noise_std_N']:.3g} N (t50 "
-                f"{rival['t50_ms']:.0f} ms)")
-        (wins if me["noise_std_N"] < rival["noise_std_N"] else losses).append(text)
-    return {"wins": wins, "losses": losses}
+                f"{rival['t50_ms']:.0f} ms, bias {rival['bias_N']:.2g} N)")
+        out["wins" if me["noise_std_N"] < rival["noise_std_N"] else "losses"].append(text)
+    return out
 
 
 def accuracy(rows: Sequence[dict[str, Any]]) -> list[str]:
@@ -187,20 +218,21 @@ def write(out: Path, res: dict[str, Any], rows: list[dict[str, Any]],
     verdicts = {t: verdict(rows, front, tuning_=t) for t in ("matched", "published")}
     titles = {"matched": "at matched delay", "published": "as published"}
     for t, v in verdicts.items():
-        md += (f"\n## Where the EAOB wins, {titles[t]}\n\n"
-               + "".join(f"- {w}\n" for w in v["wins"] or ["none"])
-               + f"\n## Where the EAOB loses, {titles[t]}\n\n"
-               + "".join(f"- {w}\n" for w in v["losses"] or ["none"]))
+        for key, word in (("wins", "wins"), ("losses", "loses"), ("ties", "ties")):
+            md += (f"\n## Where the EAOB {word}, {titles[t]}\n\n"
+                   + "".join(f"- {w}\n" for w in v[key] or ["none"]))
     md += ("\n## Open-loop accuracy (exact model, no noise)\n\n"
            + "".join(f"- {a}\n" for a in accuracy(rows)))
     (out / "compare.md").write_text(md)
     intro = (
         f"<p>Every observer ({', '.join(p.observers)}) on the same cases under two tunings: "
-        f"<b>published</b> (its scenario defaults) and <b>matched delay</b> (its one tuning "
-        f"factor bisected until the noise-free open-loop force step reaches half its height "
-        f"{tuning.TARGET * 1e3:g} ms after it, ±{tuning.TOLERANCE * 1e3:g} ms). Open-loop "
-        f"cases: the 2-DOF arm at q = {openloop.Q0}, one noise-free run (t50, overshoot, bias "
-        f"from five time constants after the step) and {p.seeds} runs with σ² = "
+        f"<b>published</b> (each preset's own tuning) and <b>matched delay</b> (its one tuning "
+        f"factor bisected, per preset and per side when the sides are tuned apart, until the "
+        f"noise-free open-loop force step on that preset's arm and tuning reaches half its "
+        f"height {tuning.TARGET * 1e3:g} ms after it, ±{tuning.TOLERANCE * 1e3:g} ms). "
+        f"Open-loop cases: the 2-DOF arm at q = {openloop.Q0} with "
+        f"<code>{openloop.PRESET}</code>'s tuning, one noise-free run (t50, overshoot, bias and "
+        f"drift from five time constants after the step) and {p.seeds} runs with σ² = "
         f"{openloop.SIGMA2:g} rad² (RMSE, the noise's std), seeds 0 … {p.seeds - 1}. "
         f"Closed-loop cases: the whole teleoperator; a preset without random draws runs once. "
         f"± is a 95% Student-t interval over the seeds. It took {res['seconds']:.0f} s ("
@@ -209,16 +241,19 @@ def write(out: Path, res: dict[str, Any], rows: list[dict[str, Any]],
     sections = [
         Section("verdict", "Where the EAOB wins and where it loses",
                 "<p>From the results table: each case's RMSE of f̂ against the best other "
-                "observer's under the same tuning.</p>" + "".join(
-                    f"<h3>{titles[t].capitalize()}: wins</h3>" + _ul(v["wins"])
-                    + f"<h3>{titles[t].capitalize()}: losses</h3>" + _ul(v["losses"])
-                    for t, v in verdicts.items())),
+                "observer's under the same tuning, among those whose runs all completed; a "
+                "tie when the two 95% intervals overlap.</p>" + "".join(
+                    f"<h3>{titles[t].capitalize()}: {key}</h3>" + _ul(v[key])
+                    for t, v in verdicts.items() for key in ("wins", "losses", "ties"))),
         Section("calibration", "Matched-delay calibration",
                 markdown_table(calibration_markdown(cals), "calibration-table")),
         Section("results", "Results", "<p>Open-loop cases: " + html.escape(
             "; ".join(f"{k}: {d}" for k, d in openloop.CASES.items())) + ". RMSE f̂: f̂_e's "
-            "(open loop: the one arm's); bias: open loop the largest axis's mean error after "
-            "five time constants, closed loop f̂_e's over the last second.</p>"
+            "(open loop: the one arm's, noise included); bias: open loop the largest axis's "
+            "mean error from five time constants after the step (the step only: the other "
+            "cases repeat), closed loop f̂_e's over the last second; drift: the step's mean "
+            "error's change across that window (status drifting above 0.02 N); settled "
+            "error: the noise-free RMS error over it.</p>"
             + markdown_table(compare_markdown(rows), "compare-table")),
         Section("accuracy", "Open-loop accuracy (exact model, no noise)", _ul(accuracy(rows))),
     ]

@@ -42,6 +42,10 @@ TUNINGS = ("published", "matched")
 FRONT: tuple[float, ...] = (0.4, 0.6, 1.0, 1.6, 2.5, 4.0)
 #: a closed-loop run's final window for the bias (s)
 BIAS_WINDOW = 1.0
+#: N: an open-loop error whose mean moves more than this across the settled window drifts
+DRIFT_LIMIT = 0.02
+#: a front point's t50 is within this fraction of its target
+FRONT_TOLERANCE = 0.03
 #: an open-loop step run whose t50 is beyond `tuning.WINDOW` is run again this long (s)
 STEP_WINDOW = 6.0
 
@@ -66,24 +70,27 @@ def plan(seeds: int = 10, observers: Sequence[str] | None = None, quick: bool = 
     if unknown:
         raise ValueError(f"--observers: {unknown[0]!r} is not an observer "
                          f"({', '.join(OBSERVERS)})")
+    twice = [o for i, o in enumerate(obs) if o in obs[:i]]
+    if twice:
+        raise ValueError(f"--observers: {twice[0]!r} is named twice")
     if seeds < 2:
         raise ValueError(f"--seeds = {seeds}: at least 2 are needed for an interval")
     return Plan(observers=obs, seeds=min(seeds, 2) if quick else seeds,
                 closed_duration=2.0 if quick else None)
 
 
-def _calibrate(observer: str) -> tuning.Calibration:
-    return tuning.calibrate(observer)
+def _calibrate(task: tuple[str, str, str, float, float, float]) -> tuning.Calibration:
+    observer, preset, side, target, tolerance, start = task
+    return tuning.calibrate(observer, preset, side, target, tolerance, start)
 
 
-def _step(task: tuple[str, str, float]) -> dict[str, Any]:
-    """The noise-free open-loop step of one observer at one factor: t50 and overshoot."""
-    observer, label, scale = task
-    over = tuning.overrides(observer, scale)
+def _step(task: tuple[str, str, dict[str, Any]]) -> dict[str, Any]:
+    """The noise-free open-loop step of one observer and tuning: t50 and overshoot."""
+    observer, label, over = task
     r = openloop.run("step", observer, over, duration=openloop.T_STEP + tuning.WINDOW)
     if r.status == "ok" and not math.isfinite(openloop.t50(r)):  # slower: a longer run
         r = openloop.run("step", observer, over, duration=openloop.T_STEP + STEP_WINDOW)
-    return {"observer": observer, "tuning": label, "scale": scale, "status": r.status,
+    return {"observer": observer, "tuning": label, "status": r.status,
             "t50": openloop.t50(r) if r.status == "ok" else math.nan,
             "overshoot": openloop.overshoot(r) if r.status == "ok" else math.nan}
 
@@ -95,14 +102,13 @@ def open_duration(t50: float) -> float:
     return max(openloop.DURATION, openloop.T_STEP + 5.0 * t50 / math.log(2.0) + 1.0)
 
 
-def _open(task: tuple[str, str, str, float, float, int]) -> dict[str, Any]:
+def _open(task: tuple[str, str, str, float, dict[str, Any], float, int]) -> dict[str, Any]:
     """One open-loop case of one observer and tuning: its clean run and ``seeds`` noisy ones."""
-    case, observer, label, scale, t50, seeds = task
-    over = tuning.overrides(observer, scale)
+    case, observer, label, scale, over, t50, seeds = task
     d = open_duration(t50)
     clean = openloop.run(case, observer, over, duration=d)
     noisy = [openloop.run(case, observer, over, seed=s, duration=d) for s in range(seeds)]
-    m = openloop.measure(clean, t50, noisy)
+    m = openloop.measure(clean, t50, noisy, periodic=case != "step")
     return {"case": case, "observer": observer, "tuning": label, "scale": scale, "t50": t50,
             "max_abs": float(np.abs(clean.f_hat).max()) if clean.f_hat.size else math.nan,
             **m}
@@ -116,18 +122,17 @@ def random_draws(sc: Scenario) -> bool:
             or ch.loss > 0 or ch.jitter > 0 or ch.profile != "ideal")
 
 
-def closed_scenario(preset: str, observer: str, scale: float,
+def closed_scenario(preset: str, observer: str, over: dict[str, Any],
                     duration: float | None) -> Scenario:
-    """``preset`` with ``observer`` at factor ``scale`` of the preset's own tuning."""
-    base = load_scenario(preset, {"observer": observer})
-    sc = load_scenario(preset, {"observer": observer, **OBSERVERS[observer].speed(base, scale)})
+    """``preset`` with ``observer`` and the tuning overrides ``over`` (empty: published)."""
+    sc = load_scenario(preset, {"observer": observer, **over})
     return sc if duration is None else dataclasses.replace(sc, duration=duration)
 
 
-def _closed(task: tuple[str, str, str, float, int, float | None]) -> dict[str, Any]:
+def _closed(task: tuple[str, str, str, dict[str, Any], int, float | None]) -> dict[str, Any]:
     """One closed-loop run: status, engine, RMSE of f̂_e and f̂_h, f̂_e's final bias."""
-    preset, observer, label, scale, seed, duration = task
-    sc = closed_scenario(preset, observer, scale, duration)
+    preset, observer, label, over, seed, duration = task
+    sc = closed_scenario(preset, observer, over, duration)
     start = time.perf_counter()
     traj = simulate(sc, seed=seed)
     seconds = time.perf_counter() - start
@@ -135,7 +140,7 @@ def _closed(task: tuple[str, str, str, float, int, float | None]) -> dict[str, A
     e_s, e_m = traj.f_e_hat - traj.f_e, traj.f_h_hat - traj.f_h
     last = t >= t[-1] - BIAS_WINDOW if t.size else t.astype(bool)
     done = traj.status != "diverged" and t.size > 0
-    return {"case": preset, "observer": observer, "tuning": label, "scale": scale,
+    return {"case": preset, "observer": observer, "tuning": label,
             "seed": seed, "status": traj.status, "engine": traj.engine,
             "reason": traj.reason or "", "t_diverged": traj.t_diverged,
             "rmse": float(np.sqrt(np.mean(e_s ** 2))) if done else math.nan,
@@ -144,15 +149,13 @@ def _closed(task: tuple[str, str, str, float, int, float | None]) -> dict[str, A
             "seconds": seconds}
 
 
-def front_scales(cal: tuning.Calibration, published: dict[str, Any]) -> list[float]:
-    """The factors whose step t50 should be `FRONT` × 50 ms: t50 ∝ s^−γ with γ from the two
-    tunings (γ = 1 when they coincide or the slope is not usable)."""
-    s_m, t_m, t_p = cal.scale, cal.t50, float(published["t50"])
-    gamma = 1.0
-    if abs(math.log(s_m)) > 1e-6 and math.isfinite(t_p) and t_p > 0 and t_m > 0:
-        g = math.log(t_p / t_m) / math.log(s_m)
-        gamma = g if g > 0.05 else 1.0
-    return [s_m * r ** (-1.0 / gamma) for r in FRONT]
+def calibration_key(observer: str, preset: str, side: str) -> str:
+    """What a calibration depends on: the observer, the side, and the open-loop scenario's
+    arm and tuning (presets that share them share one calibration)."""
+    sc = openloop.base_scenario(observer, preset=preset)
+    parts = (sc.dt, sc.robot, sc.model, sc.cartesian, sc.eaob, sc.ukf, sc.nicosia, sc.eso,
+             sc.momentum, sc.sta)
+    return repr((observer, side, parts))
 
 
 Progress = Callable[[str, int, int], None]
@@ -175,40 +178,56 @@ def run(p: Plan, jobs: int | None = None, progress: Progress | None = None) -> d
         seconds[name] = time.perf_counter() - began
         return out
 
+    presets = list(dict.fromkeys([openloop.PRESET, *p.closed_cases]))
     # compile (or load) every kernel here once: forked workers inherit them
     for o in p.observers:
-        openloop.run("step", o, duration=0.01)
+        for pr in presets:
+            openloop.run("step", o, duration=0.003, preset=pr)
+            simulate(closed_scenario(pr, o, {}, 0.003))
     start = time.perf_counter()
-    cals = {c.observer: c for c in phase("calibrate", _calibrate, list(p.observers))}
-    scales = {(o, "published"): 1.0 for o in p.observers}
-    scales.update({(o, "matched"): cals[o].scale for o in p.observers})
-    steps = phase("step", _step, [(o, lab, scales[(o, lab)]) for o in p.observers
+    # one calibration per observer, side and distinct arm and tuning
+    wanted = {(o, pr, side): calibration_key(o, pr, side) for o in p.observers
+              for pr in presets for side in tuning.sides(o, pr)}
+    unique = list(dict.fromkeys(wanted.values()))
+    first = {key: task for task, key in reversed(list(wanted.items()))}
+    found = phase("calibrate", _calibrate, [(*first[k], tuning.TARGET, tuning.TOLERANCE, 1.0)
+                                             for k in unique])
+    by_key = dict(zip(unique, found, strict=True))
+    cals = {task: by_key[key] for task, key in wanted.items()}
+    over: dict[tuple[str, str, str], dict[str, Any]] = {}
+    for o in p.observers:
+        for pr in presets:
+            mine = {side: cals[(o, pr, side)] for side in tuning.sides(o, pr)}
+            over[(o, pr, "published")] = {}
+            over[(o, pr, "matched")] = tuning.matched(o, pr, mine)
+    base = openloop.PRESET
+    steps = phase("step", _step, [(o, lab, over[(o, base, lab)]) for o in p.observers
                                   for lab in TUNINGS])
     by_step = {(r["observer"], r["tuning"]): r for r in steps}
-    front_tasks = []
+    front_cals: list[tuning.Calibration] = []
     if p.front:
-        for o in p.observers:
-            front_tasks += [(o, f"front{i}", s) for i, s in
-                            enumerate(front_scales(cals[o], by_step[(o, "published")]))]
-    front_steps = phase("front t50", _step, front_tasks) if front_tasks else []
-    for r in front_steps:
-        by_step[(r["observer"], r["tuning"])] = r
-    open_tasks = [(c, o, lab, scales[(o, lab)], by_step[(o, lab)]["t50"], p.seeds)
+        front_cals = phase("front t50", _calibrate, [
+            (o, base, "slave", r * tuning.TARGET, FRONT_TOLERANCE * r * tuning.TARGET,
+             cals[(o, base, "slave")].scale) for o in p.observers for r in FRONT])
+    scale = {(o, "published"): 1.0 for o in p.observers}
+    scale.update({(o, "matched"): cals[(o, base, "slave")].scale for o in p.observers})
+    open_tasks = [(c, o, lab, scale[(o, lab)], over[(o, base, lab)],
+                   by_step[(o, lab)]["t50"], p.seeds)
                   for c in p.open_cases for o in p.observers for lab in TUNINGS]
     open_rows = phase("open loop", _open, open_tasks)
-    front_rows = phase("front", _open, [("step", r["observer"], r["tuning"], r["scale"],
-                                         r["t50"], p.seeds) for r in front_steps])
+    front_rows = phase("front", _open, [
+        ("step", c.observer, "front", c.scale, tuning.overrides(c.observer, c.scale), c.t50,
+         p.seeds) for c in front_cals])
+    for r, fc in zip(front_rows, front_cals, strict=True):
+        r["matched"], r["calibration"] = fc.matched, fc.reason
     closed_tasks = []
     for c in p.closed_cases:
         seeds = p.seeds if random_draws(load_scenario(c)) else 1
-        closed_tasks += [(c, o, lab, scales[(o, lab)], s, p.closed_duration)
+        closed_tasks += [(c, o, lab, over[(o, c, lab)], s, p.closed_duration)
                          for o in p.observers for lab in TUNINGS for s in range(seeds)]
-    for c in p.closed_cases:  # the compiled loop too, before the workers fork
-        for o in p.observers:
-            simulate(closed_scenario(c, o, 1.0, 0.003))
     closed_runs = phase("closed loop", _closed, closed_tasks)
     return {"plan": p, "calibrations": cals, "steps": by_step, "open": open_rows,
-            "front": front_rows, "closed": closed_runs,
+            "front": front_rows, "closed": closed_runs, "overrides": over,
             "seconds": time.perf_counter() - start, "phases": seconds}
 
 
@@ -228,12 +247,17 @@ def _interval(values: list[float]) -> tuple[float, float, int]:
 
 
 def _open_status(r: dict[str, Any]) -> str:
+    """``ok``, ``diverged`` (the noise-free run), ``diverged k/N`` (noisy runs), ``slow`` (no
+    settled window in the run) or ``drifting`` (the noise-free error's mean moves by more than
+    `DRIFT_LIMIT` across the settled window: no bias to speak of)."""
     if r["status"] != "ok":
         return r["status"]
     bad = sum(s != "ok" for s in r["noisy_status"])
     if bad:
         return f"diverged {bad}/{len(r['noisy_status'])}"
-    return "ok" if math.isfinite(r["bias"]) else "slow"
+    if not r["window"]:
+        return "slow"
+    return "drifting" if r["drift"] > DRIFT_LIMIT else "ok"
 
 
 def _closed_status(rs: list[dict[str, Any]]) -> str:
@@ -258,31 +282,48 @@ def _reason(rs: list[dict[str, Any]]) -> str:
     return bad[0]["reason"] if bad else ""
 
 
-COLUMNS = ("case", "loop", "observer", "tuning", "scale", "t50_ms", "overshoot_pct", "bias_N",
-           "rmse_N", "rmse_ci_N", "noise_std_N", "noise_std_ci_N", "rmse_master_N",
-           "rmse_master_ci_N", "max_abs_N", "runs", "engine", "status", "reason")
+COLUMNS = ("case", "loop", "observer", "tuning", "scale", "scale_master", "t50_ms",
+           "overshoot_pct", "bias_N", "drift_N", "error_N", "rmse_N", "rmse_ci_N", "noise_std_N",
+           "noise_std_ci_N", "rmse_master_N", "rmse_master_ci_N", "max_abs_N", "runs", "engine",
+           "status", "reason")
+
+
+def _flag(status: str, cals: Sequence[tuning.Calibration]) -> str:
+    """A matched row's status, with the calibrations that did not reach the target."""
+    missed = [f"{c.side} not matched" for c in cals if not c.matched]
+    return status + ("; " + ", ".join(missed) if missed else "")
 
 
 def tables(res: dict[str, Any]) -> tuple[list[dict[str, Any]], list[dict[str, Any]],
                                         list[dict[str, Any]]]:
     """``(compare rows, front rows, calibration rows)`` in the plan's order."""
     p: Plan = res["plan"]
-    steps = res["steps"]
+    steps, cals = res["steps"], res["calibrations"]
+    base = openloop.PRESET
+
+    def side_cals(o: str, preset: str) -> list[tuning.Calibration]:
+        return [cals[(o, preset, side)] for side in ("master", "slave")
+                if (o, preset, side) in cals]
+
     rows = []
     for r in res["open"]:
         step = steps[(r["observer"], r["tuning"])]
         rm, rh, _ = _interval(r["rmse"])
         nm, nh, _ = _interval(r["noise_std"])
-        is_step = r["case"] in ("step", "inertia")
+        status = _open_status(r)
+        if r["tuning"] == "matched":
+            status = _flag(status, [cals[(r["observer"], base, "slave")]])
         rows.append({"case": r["case"], "loop": "open", "observer": r["observer"],
-                     "tuning": r["tuning"], "scale": r["scale"],
-                     "t50_ms": 1e3 * step["t50"] if is_step else math.nan,
+                     "tuning": r["tuning"], "scale": r["scale"], "scale_master": math.nan,
+                     "t50_ms": 1e3 * step["t50"] if r["case"] == "step" else math.nan,
                      "overshoot_pct": 100 * step["overshoot"] if r["case"] == "step"
-                     else math.nan, "bias_N": r["bias"], "rmse_N": rm, "rmse_ci_N": rh,
+                     else math.nan, "bias_N": r["bias"], "drift_N": r["drift"],
+                     "error_N": r["error"],
+                     "rmse_N": rm, "rmse_ci_N": rh,
                      "noise_std_N": nm, "noise_std_ci_N": nh, "rmse_master_N": math.nan,
                      "rmse_master_ci_N": math.nan, "max_abs_N": r["max_abs"],
                      "runs": 1 + len(r["rmse"]), "engine": "reference",
-                     "status": _open_status(r), "reason": r["reason"]})
+                     "status": status, "reason": r["reason"]})
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for r in res["closed"]:
         groups.setdefault((r["case"], r["observer"], r["tuning"]), []).append(r)
@@ -295,31 +336,41 @@ def tables(res: dict[str, Any]) -> tuple[list[dict[str, Any]], list[dict[str, An
                 rm, rh, _ = _interval([r["rmse"] for r in rs])
                 mm, mh, _ = _interval([r["rmse_master"] for r in rs])
                 bm, _, _ = _interval([r["bias"] for r in rs])
+                by_side = {k.side: k.scale for k in side_cals(o, c)}
+                status = _closed_status(rs)
+                if lab == "matched":
+                    status = _flag(status, side_cals(o, c))
                 rows.append({"case": c, "loop": "closed", "observer": o, "tuning": lab,
-                             "scale": rs[0]["scale"], "t50_ms": math.nan,
-                             "overshoot_pct": math.nan, "bias_N": bm, "rmse_N": rm,
-                             "rmse_ci_N": rh, "noise_std_N": math.nan,
-                             "noise_std_ci_N": math.nan, "rmse_master_N": mm,
-                             "rmse_master_ci_N": mh, "max_abs_N": math.nan, "runs": len(rs),
+                             "scale": by_side["slave"] if lab == "matched" else 1.0,
+                             "scale_master": (by_side.get("master", math.nan)
+                                              if lab == "matched" else math.nan),
+                             "t50_ms": math.nan, "overshoot_pct": math.nan, "bias_N": bm,
+                             "drift_N": math.nan, "error_N": math.nan, "rmse_N": rm,
+                             "rmse_ci_N": rh,
+                             "noise_std_N": math.nan, "noise_std_ci_N": math.nan,
+                             "rmse_master_N": mm, "rmse_master_ci_N": mh,
+                             "max_abs_N": math.nan, "runs": len(rs),
                              "engine": "/".join(sorted({r["engine"] for r in rs})),
-                             "status": _closed_status(rs), "reason": _reason(rs)})
+                             "status": status, "reason": _reason(rs)})
     front = []
     for r in sorted(res["front"], key=lambda r: (p.observers.index(r["observer"]),
                                                  r["scale"])):
         nm, nh, _ = _interval(r["noise_std"])
+        status = _open_status(r)
+        if not r["matched"]:
+            status += f"; t50 off its target: {r['calibration']}"
         front.append({"observer": r["observer"], "scale": r["scale"],
                       "t50_ms": 1e3 * r["t50"], "noise_std_N": nm, "noise_std_ci_N": nh,
                       "bias_N": r["bias"], "runs": 1 + len(r["noise_std"]),
-                      "status": _open_status(r)})
-    cals = []
-    for o in p.observers:
-        c = res["calibrations"][o]
-        pub = steps[(o, "published")]["t50"]
-        cals.append({"observer": o, "knob": knob(o),
-                     "published_t50_ms": 1e3 * pub, "scale": c.scale, "t50_ms": 1e3 * c.t50,
-                     "runs": c.runs, "matched": c.matched, "reason": c.reason})
-    return rows, front, cals
+                      "status": status})
+    table = []
+    for (o, preset, side), c in cals.items():
+        table.append({"observer": o, "preset": preset, "side": side, "knob": knob(o),
+                      "published_t50_ms": 1e3 * c.first_t50, "scale": c.scale,
+                      "t50_ms": 1e3 * c.t50, "runs": c.runs, "matched": c.matched,
+                      "reason": c.reason})
+    return rows, front, table
 
 
-__all__ = ["CLOSED", "COLUMNS", "FRONT", "Plan", "TUNINGS", "closed_scenario", "front_scales",
-           "knob", "open_duration", "plan", "random_draws", "run", "tables"]
+__all__ = ["CLOSED", "COLUMNS", "DRIFT_LIMIT", "FRONT", "Plan", "TUNINGS", "calibration_key",
+           "closed_scenario", "knob", "open_duration", "plan", "random_draws", "run", "tables"]
