@@ -39,7 +39,7 @@ from . import _signals
 #: the file that marks a directory as written by teleobs (JSON: kind, command, version, time)
 MARKER = ".teleobs-run"
 #: what --force may replace (an interrupted sweep's DIR.partial is "sweep-partial")
-OUTPUT_KINDS = ("run", "sweep", "reproduce", "plot", "animation")
+OUTPUT_KINDS = ("run", "sweep", "reproduce", "plot", "animation", "compare")
 #: outputs drawn from a run: their --force replaces only an output of the same kind
 DRAWN_KINDS = ("plot", "animation")
 KINDS = (*OUTPUT_KINDS, "sweep-partial")

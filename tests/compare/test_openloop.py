@@ -134,3 +134,26 @@ def test_an_observer_that_gives_up_counts_as_diverged(monkeypatch):
     r = ol.run("step", "eso", duration=0.3)
     assert r.status == "diverged" and "covariance lost" in r.reason
     assert r.t[-1] == pytest.approx(0.1)
+
+
+def test_the_master_side_sees_the_same_step_with_its_own_sign():
+    """The master's arm feels +Jᵀ f (15a) and its observer estimates f_h: the same step
+    response as the slave's (the ESO's t50 is the closed form on both)."""
+    slave = ol.run("step", "eso", duration=0.6)
+    master = ol.run("step", "eso", duration=0.6, side="master")
+    # not bit-equal: the Coriolis terms of the estimate's transient velocity see the sign
+    assert ol.t50(master) == pytest.approx(ol.t50(slave), rel=1e-3)
+    assert np.abs(master.f_hat[-1] - ol.F).max() < 1e-3
+    with pytest.raises(ValueError, match="side = 'left'"):
+        ol.run("step", "eso", side="left")
+
+
+def test_the_step_also_runs_on_a_urdf_arm_held_still():
+    """panda/payload's arm at its own q0, gravity held with the true θ (the payload left out:
+    the exact model), the step on its two task axes."""
+    r = ol.run("step", "eso", preset="panda/payload", duration=0.5)
+    assert r.status == "ok" and r.f.shape[1] == 2
+    assert np.abs(r.q - r.q[0]).max() < 1e-9
+    assert ol.t50(r) == pytest.approx(T50_TIMES_OMEGA[1] / 50.0, rel=0.02)
+    with pytest.raises(ValueError, match="swings the 2-DOF arm"):
+        ol.run("zero", "eso", preset="panda/payload")

@@ -46,14 +46,41 @@ def test_the_verdict_names_the_best_rival_with_the_ratio():
     assert v["wins"][0] == ("inertia: RMSE 1 ± 0.1 N against eso's 3 ± 0.1 N, the best of "
                             "the others (0.33×); not ranked: sta (diverged 3/10)")
     assert "paper/both: eaob diverged 1/1; best nicosia 2.5 N" in v["losses"]
-    assert ("paper/nominal: RMSE 2 N, the only one to complete; not ranked: eso (diverged "
+    assert ("paper/nominal: RMSE 2 N, the only one ranked; not ranked: eso (diverged "
             "1/1 (from 0.05 s))") in v["wins"]
-    # the settled error under the wrong inertia: sta's 0.01 is the best rival's
-    assert ("noise-free error under a 20% inertia error (settled RMS): 0.05 N against sta's "
-            "0.01 N") in v["losses"]
+    # the settled error under the wrong inertia: sta's 0.01 N is of a run that diverged
+    assert ("noise-free error under a 20% inertia error (settled RMS): 0.05 N against eso's "
+            "0.5 N") in v["wins"]
     # the front point nearest 50 ms, not the quietest
     assert v["losses"][-1].startswith("noise at t50 ≈ 49 ms: std 3 N against eso's 2 N")
     assert page.verdict(rows, front, tuning_="published")["wins"] == []
+
+
+def test_unmatched_rows_are_not_ranked_at_matched_delay_and_drifting_ones_are_shown():
+    rows = [_row("step", "eaob", 1.0), _row("step", "eso", 0.5), _row("step", "sta", 3.0)]
+    rows[1]["status"] = "ok; slave not matched"
+    rows[0]["status"] = "drifting"
+    v = page.verdict(rows, [])
+    assert v["wins"] == ["step: RMSE 1 ± 0.1 N (drifting) against sta's 3 ± 0.1 N, the best "
+                         "of the others (0.33×); not ranked: eso (ok; slave not matched)"]
+    # as published nothing is calibrated: eso is ranked
+    rows = [{**r, "tuning": "published"} for r in rows]
+    assert page.verdict(rows, [], tuning_="published")["losses"][0].startswith(
+        "step: RMSE 1 ± 0.1 N (drifting) against eso's 0.5 ± 0.1 N (ok; slave not matched)")
+
+
+def test_presets_that_share_an_arm_and_tuning_share_a_calibration():
+    """Nicosia's gains are the same in the four paper presets and on both sides: one key; the
+    EAOB's differ between paper/nominal and paper/noise and between its sides."""
+    keys = {study.calibration_key("nicosia", p, side) for p in study.CLOSED[:4]
+            for side in ("master", "slave")}
+    assert len(keys) == 1
+    assert study.calibration_key("nicosia", "panda/payload", "slave") not in keys
+    eaob = {study.calibration_key("eaob", p, side) for p in ("paper/nominal", "paper/noise")
+            for side in ("master", "slave")}
+    assert len(eaob) == 4
+    # the momentum observer's velocity source is part of what it reads
+    assert study._reads("momentum", load_scenario("paper/noise")) == ("momentum", "eso")
 
 
 def test_accuracy_flags_what_misses_the_bounds():
@@ -136,6 +163,10 @@ def test_compare_writes_every_file_and_refuses_to_overwrite(tmp_path, capsys):
     before = (out / "compare.csv").read_bytes()
     assert main(["compare", "--quick", "--observers", "eso", "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err
+    assert (out / "compare.csv").read_bytes() == before
+    # --force replaces a compare's own output (and the same command gives the same tables)
+    assert main(["compare", "--quick", "--observers", "eso,momentum", "--out", str(out),
+                 "--force"]) == 0
     assert (out / "compare.csv").read_bytes() == before
 
 

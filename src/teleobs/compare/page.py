@@ -98,12 +98,18 @@ def front_figure(out: Path, front: Sequence[dict[str, Any]]) -> Path:
     return out / "front.png"
 
 
-def _usable(r: dict[str, Any]) -> bool:
-    """A row the verdict may rank: every run completed (``ok``, or ``unsettled`` in closed
-    loop, which completed) and the RMSE known."""
-    status = str(r["status"]).split(";")[0]
-    done = status == "ok" or (r["loop"] == "closed" and "diverged" not in status)
-    return done and math.isfinite(r["rmse_N"])
+def _usable(r: dict[str, Any], tuning_: str = "matched") -> bool:
+    """A row the verdict may rank: no run diverged, the RMSE known and, at matched delay, its
+    calibration reached the target (a drifting or unsettled run completed: it is ranked, and
+    its status shown)."""
+    status = str(r["status"])
+    if "diverged" in status or (tuning_ == "matched" and "not matched" in status):
+        return False
+    return math.isfinite(r["rmse_N"])
+
+
+def _shown(r: dict[str, Any]) -> str:
+    return "" if r["status"] == "ok" else f" ({r['status']})"
 
 
 def _apart(a: dict[str, Any], b: dict[str, Any]) -> bool:
@@ -117,8 +123,8 @@ def verdict(rows: Sequence[dict[str, Any]], front: Sequence[dict[str, Any]],
             observer: str = "eaob", tuning_: str = "matched") -> dict[str, list[str]]:
     """Where ``observer`` wins, loses or ties under ``tuning_``, from the numbers: per case,
     its RMSE against the best other observer whose runs all completed (the others named);
-    a tie when the two 95% intervals overlap. Also the bias under the wrong inertia and, at
-    matched delay, the noise at the front's point nearest `tuning.TARGET`."""
+    a tie when the two 95% intervals overlap. Also the settled error under the wrong inertia
+    and, at matched delay, the noise at the front's point nearest `tuning.TARGET`."""
     out: dict[str, list[str]] = {"wins": [], "losses": [], "ties": []}
     cases = list(dict.fromkeys(r["case"] for r in rows))
     for c in cases:
@@ -127,31 +133,31 @@ def verdict(rows: Sequence[dict[str, Any]], front: Sequence[dict[str, Any]],
         if not mine:
             continue
         me = mine[0]
-        others = sorted((r for r in here if r["observer"] != observer and _usable(r)),
-                        key=lambda r: r["rmse_N"])
+        others = sorted((r for r in here if r["observer"] != observer
+                         and _usable(r, tuning_)), key=lambda r: r["rmse_N"])
         failed = [f"{r['observer']} ({r['status']})" for r in here
-                  if r["observer"] != observer and not _usable(r)]
+                  if r["observer"] != observer and not _usable(r, tuning_)]
         note = f"; not ranked: {', '.join(failed)}" if failed else ""
         if not others and not failed:
             continue  # nobody to compare with
-        if not _usable(me):
+        if not _usable(me, tuning_):
             best = (f"; best {others[0]['observer']} {others[0]['rmse_N']:.3g} N"
                     if others else "")
             out["losses"].append(f"{c}: {observer} {me['status']}{best}{note}")
             continue
         if not others:
-            out["wins"].append(f"{c}: RMSE {me['rmse_N']:.3g} N, the only one to "
-                               f"complete{note}")
+            out["wins"].append(f"{c}: RMSE {me['rmse_N']:.3g} N{_shown(me)}, the only one "
+                               f"ranked{note}")
             continue
         rival = others[0]
         ratio = me["rmse_N"] / rival["rmse_N"] if rival["rmse_N"] > 0 else math.inf
-        text = (f"{c}: RMSE {_pm(me['rmse_N'], me['rmse_ci_N'])} N against "
-                f"{rival['observer']}'s {_pm(rival['rmse_N'], rival['rmse_ci_N'])} N, the "
-                f"best of the others ({ratio:.2f}×){note}")
+        text = (f"{c}: RMSE {_pm(me['rmse_N'], me['rmse_ci_N'])} N{_shown(me)} against "
+                f"{rival['observer']}'s {_pm(rival['rmse_N'], rival['rmse_ci_N'])} "
+                f"N{_shown(rival)}, the best of the others ({ratio:.2f}×){note}")
         key = "ties" if not _apart(me, rival) else ("wins" if ratio < 1.0 else "losses")
         out[key].append(text)
     inertia = [r for r in rows if r["case"] == "inertia" and r["tuning"] == tuning_
-               and math.isfinite(r["error_N"])]
+               and math.isfinite(r["error_N"]) and _usable(r, tuning_)]
     mine_i = [r for r in inertia if r["observer"] == observer]
     rivals = sorted((r for r in inertia if r["observer"] != observer),
                     key=lambda r: r["error_N"])
@@ -163,7 +169,8 @@ def verdict(rows: Sequence[dict[str, Any]], front: Sequence[dict[str, Any]],
     target = 1e3 * tuning.TARGET
     at: dict[str, dict[str, Any]] = {}
     for r in front if tuning_ == "matched" else []:
-        if math.isfinite(r["t50_ms"]) and math.isfinite(r["noise_std_N"]):
+        if (math.isfinite(r["t50_ms"]) and math.isfinite(r["noise_std_N"])
+                and "diverged" not in str(r.get("status", ""))):
             prev = at.get(r["observer"])
             if prev is None or abs(r["t50_ms"] - target) < abs(prev["t50_ms"] - target):
                 at[r["observer"]] = r
@@ -215,12 +222,16 @@ def write(out: Path, res: dict[str, Any], rows: list[dict[str, Any]],
         (out / "front.csv").write_text(to_csv(front))
         md += "\n## Noise–delay front\n\n" + front_markdown(front)
         front_figure(out, front)
-    verdicts = {t: verdict(rows, front, tuning_=t) for t in ("matched", "published")}
+    compared = "eaob" in p.observers
+    verdicts = ({t: verdict(rows, front, tuning_=t) for t in ("matched", "published")}
+                if compared else {})
     titles = {"matched": "at matched delay", "published": "as published"}
     for t, v in verdicts.items():
         for key, word in (("wins", "wins"), ("losses", "loses"), ("ties", "ties")):
             md += (f"\n## Where the EAOB {word}, {titles[t]}\n\n"
                    + "".join(f"- {w}\n" for w in v[key] or ["none"]))
+    if not compared:
+        md += "\n## The EAOB\n\nNot among the observers compared: no verdict.\n"
     md += ("\n## Open-loop accuracy (exact model, no noise)\n\n"
            + "".join(f"- {a}\n" for a in accuracy(rows)))
     (out / "compare.md").write_text(md)
@@ -228,10 +239,13 @@ def write(out: Path, res: dict[str, Any], rows: list[dict[str, Any]],
         f"<p>Every observer ({', '.join(p.observers)}) on the same cases under two tunings: "
         f"<b>published</b> (each preset's own tuning) and <b>matched delay</b> (its one tuning "
         f"factor bisected, per preset and per side when the sides are tuned apart, until the "
-        f"noise-free open-loop force step on that preset's arm and tuning reaches half its "
-        f"height {tuning.TARGET * 1e3:g} ms after it, ±{tuning.TOLERANCE * 1e3:g} ms). "
+        f"noise-free open-loop force step on that preset's arm (the 2-DOF arm at q = Q0, "
+        f"away from the paper's singular start) and tuning, with the exact model, reaches half "
+        f"its height {tuning.TARGET * 1e3:g} ms after it, ±{tuning.TOLERANCE * 1e3:g} ms). "
         f"Open-loop cases: the 2-DOF arm at q = {openloop.Q0} with "
-        f"<code>{openloop.PRESET}</code>'s tuning, one noise-free run (t50, overshoot, bias and "
+        f"<code>{openloop.PRESET}</code>'s tuning (the paper's for this noise; its R = 1e-5 is "
+        f"read as an intensity, R_d = R/Ts = 1e-2 rad², 1000 times the true variance), one "
+        f"noise-free run (t50, overshoot, bias and "
         f"drift from five time constants after the step) and {p.seeds} runs with σ² = "
         f"{openloop.SIGMA2:g} rad² (RMSE, the noise's std), seeds 0 … {p.seeds - 1}. "
         f"Closed-loop cases: the whole teleoperator; a preset without random draws runs once. "
@@ -242,7 +256,9 @@ def write(out: Path, res: dict[str, Any], rows: list[dict[str, Any]],
         Section("verdict", "Where the EAOB wins and where it loses",
                 "<p>From the results table: each case's RMSE of f̂ against the best other "
                 "observer's under the same tuning, among those whose runs all completed; a "
-                "tie when the two 95% intervals overlap.</p>" + "".join(
+                "tie when the two 95% intervals overlap.</p>"
+                + ("" if compared else "<p>The EAOB was not among the observers compared: "
+                   "no verdict.</p>") + "".join(
                     f"<h3>{titles[t].capitalize()}: {key}</h3>" + _ul(v[key])
                     for t, v in verdicts.items() for key in ("wins", "losses", "ties"))),
         Section("calibration", "Matched-delay calibration",

@@ -9,9 +9,8 @@ until the open-loop step's t50 is 50 ms), on
 - the closed-loop presets `CLOSED` (the whole teleoperator, `simulation.simulate`): f̂_e's
   and f̂_h's RMSE over the run and f̂_e's bias over the last second; a preset without random
   draws (no sensor noise or faults, an ideal channel) runs once, the others ``seeds`` times;
-- the noise–delay front: each observer's factor set for the step t50s `FRONT` × 50 ms (from
-  the slope of log t50 against log factor between the two tunings), each with ``seeds`` noisy
-  step runs.
+- the noise–delay front: each observer's factor bisected for the step t50s `FRONT` × 50 ms
+  (within `FRONT_TOLERANCE`), each with ``seeds`` noisy step runs.
 
 Intervals are 95% Student-t over the seeds (`batch.stats.summarise`). Seeds are ``0 … seeds−1``,
 each run's noise from ``numpy.random.default_rng(seed)``: the tables never depend on ``jobs``.
@@ -149,13 +148,38 @@ def _closed(task: tuple[str, str, str, dict[str, Any], int, float | None]) -> di
             "seconds": seconds}
 
 
+#: the scenario sections each observer reads (its tuning), besides dt, robot, model, cartesian
+READS: dict[str, tuple[str, ...]] = {"eaob": ("eaob",), "eaob-ukf": ("eaob", "ukf"),
+                                     "nicosia": ("nicosia",), "eso": ("eso",),
+                                     "sta": ("sta",), "momentum": ("momentum",)}
+
+
+def _reads(observer: str, sc: Scenario) -> tuple[str, ...]:
+    names = READS.get(observer, tuple(n for n in ("eaob", "ukf", "nicosia", "eso", "sta",
+                                                  "momentum", "cartesian")))
+    if observer == "momentum" and sc.momentum.velocity_source != "difference":
+        names = (*names, *READS[sc.momentum.velocity_source])
+    return names
+
+
+def _side_view(section: Any, side: str) -> Any:
+    """A section as one side sees it: its ``master`` and ``slave`` parts both that side's."""
+    if hasattr(section, "master") and hasattr(section, "slave"):
+        mine = getattr(section, side)
+        return dataclasses.replace(section, master=mine, slave=mine)
+    return section
+
+
 def calibration_key(observer: str, preset: str, side: str) -> str:
-    """What a calibration depends on: the observer, the side, and the open-loop scenario's
-    arm and tuning (presets that share them share one calibration)."""
+    """What a calibration depends on: the observer, and the open-loop scenario's dt, arm,
+    model, map and the sections the observer reads (`READS`, as ``side`` sees them). Presets
+    (and sides) that share these share one calibration: the step is symmetric in the side's
+    sign up to the Coriolis terms of the estimate's transient velocity (the ESO's t50 differs
+    by 1e-4 of itself between the sides)."""
     sc = openloop.base_scenario(observer, preset=preset)
-    parts = (sc.dt, sc.robot, sc.model, sc.cartesian, sc.eaob, sc.ukf, sc.nicosia, sc.eso,
-             sc.momentum, sc.sta)
-    return repr((observer, side, parts))
+    parts = [sc.dt, sc.robot, sc.model, sc.cartesian]
+    parts += [_side_view(getattr(sc, name), side) for name in _reads(observer, sc)]
+    return repr((observer, parts))
 
 
 Progress = Callable[[str, int, int], None]
@@ -288,9 +312,9 @@ COLUMNS = ("case", "loop", "observer", "tuning", "scale", "scale_master", "t50_m
            "status", "reason")
 
 
-def _flag(status: str, cals: Sequence[tuning.Calibration]) -> str:
-    """A matched row's status, with the calibrations that did not reach the target."""
-    missed = [f"{c.side} not matched" for c in cals if not c.matched]
+def _flag(status: str, cals: dict[str, tuning.Calibration]) -> str:
+    """A matched row's status, with the sides whose calibration did not reach the target."""
+    missed = [f"{side} not matched" for side, c in cals.items() if not c.matched]
     return status + ("; " + ", ".join(missed) if missed else "")
 
 
@@ -301,9 +325,10 @@ def tables(res: dict[str, Any]) -> tuple[list[dict[str, Any]], list[dict[str, An
     steps, cals = res["steps"], res["calibrations"]
     base = openloop.PRESET
 
-    def side_cals(o: str, preset: str) -> list[tuning.Calibration]:
-        return [cals[(o, preset, side)] for side in ("master", "slave")
-                if (o, preset, side) in cals]
+    def side_cals(o: str, preset: str) -> dict[str, tuning.Calibration]:
+        # by the side asked for (a shared calibration was run on one side, `calibration_key`)
+        return {side: cals[(o, preset, side)] for side in ("master", "slave")
+                if (o, preset, side) in cals}
 
     rows = []
     for r in res["open"]:
@@ -312,7 +337,7 @@ def tables(res: dict[str, Any]) -> tuple[list[dict[str, Any]], list[dict[str, An
         nm, nh, _ = _interval(r["noise_std"])
         status = _open_status(r)
         if r["tuning"] == "matched":
-            status = _flag(status, [cals[(r["observer"], base, "slave")]])
+            status = _flag(status, {"slave": cals[(r["observer"], base, "slave")]})
         rows.append({"case": r["case"], "loop": "open", "observer": r["observer"],
                      "tuning": r["tuning"], "scale": r["scale"], "scale_master": math.nan,
                      "t50_ms": 1e3 * step["t50"] if r["case"] == "step" else math.nan,
@@ -336,7 +361,7 @@ def tables(res: dict[str, Any]) -> tuple[list[dict[str, Any]], list[dict[str, An
                 rm, rh, _ = _interval([r["rmse"] for r in rs])
                 mm, mh, _ = _interval([r["rmse_master"] for r in rs])
                 bm, _, _ = _interval([r["bias"] for r in rs])
-                by_side = {k.side: k.scale for k in side_cals(o, c)}
+                by_side = {side: k.scale for side, k in side_cals(o, c).items()}
                 status = _closed_status(rs)
                 if lab == "matched":
                     status = _flag(status, side_cals(o, c))

@@ -89,7 +89,11 @@ def calibrate(observer: str, preset: str = openloop.PRESET, side: str = "slave",
         return v if not math.isnan(v) else math.inf
 
     def done(s: float, t: float, reason: str = "") -> Calibration:
-        return Calibration(observer, s, t, runs, reason, preset, side, first)
+        # a diverged or missing t50 is stored as NaN (the reason says which)
+        def known(v: float) -> float:
+            return v if math.isfinite(v) else math.nan
+
+        return Calibration(observer, s, known(t), runs, reason, preset, side, known(first))
 
     lo_s = hi_s = start
     t = first = t50_at(start)
@@ -100,6 +104,8 @@ def calibrate(observer: str, preset: str = openloop.PRESET, side: str = "slave",
         for _ in range(MAX_STEPS):
             lo_s, hi_s = hi_s, hi_s * GROWTH
             t = t50_at(hi_s)
+            if abs(t - target) < tolerance:
+                return done(hi_s, t)
             if t <= target:
                 break
         else:
@@ -108,6 +114,8 @@ def calibrate(observer: str, preset: str = openloop.PRESET, side: str = "slave",
         for _ in range(MAX_STEPS):
             hi_s, lo_s = lo_s, lo_s / GROWTH
             t = t50_at(lo_s)
+            if abs(t - target) < tolerance:
+                return done(lo_s, t)
             if t > target:
                 break
         else:
