@@ -37,7 +37,9 @@ def test_the_verdict_names_the_best_rival_with_the_ratio():
     rows[12]["rmse_N"] = math.nan
     front = [{"observer": "eaob", "t50_ms": 49.0, "noise_std_N": 3.0, "bias_N": 0.0},
              {"observer": "eaob", "t50_ms": 80.0, "noise_std_N": 1.0, "bias_N": 0.0},
-             {"observer": "eso", "t50_ms": 51.0, "noise_std_N": 2.0, "bias_N": 1e-8}]
+             {"observer": "eso", "t50_ms": 51.0, "noise_std_N": 2.0, "bias_N": 1e-8},
+             # too far from 50 ms to stand for it: not the rival, however quiet
+             {"observer": "sta", "t50_ms": 121.0, "noise_std_N": 0.1, "bias_N": 2.4}]
     v = page.verdict(rows, front)
     assert v["losses"][0] == ("step: RMSE 2 ± 0.1 N against eso's 1 ± 0.1 N, the best of "
                               "the others (2.00×)")

@@ -165,12 +165,20 @@ def verdict(rows: Sequence[dict[str, Any]], front: Sequence[dict[str, Any]],
         me, rival = mine_i[0], rivals[0]
         text = (f"noise-free error under a 20% inertia error (settled RMS): "
                 f"{me['error_N']:.2g} N against {rival['observer']}'s {rival['error_N']:.2g} N")
-        out["wins" if me["error_N"] < rival["error_N"] else "losses"].append(text)
+        # noise-free numbers have no interval: within 5% of each other is a tie
+        if abs(me["error_N"] - rival["error_N"]) <= 0.05 * max(me["error_N"],
+                                                                rival["error_N"]):
+            out["ties"].append(text)
+        else:
+            out["wins" if me["error_N"] < rival["error_N"] else "losses"].append(text)
     target = 1e3 * tuning.TARGET
     at: dict[str, dict[str, Any]] = {}
     for r in front if tuning_ == "matched" else []:
+        # only points that reached their t50, within 10% of the target, and did not diverge
+        status = str(r.get("status", ""))
         if (math.isfinite(r["t50_ms"]) and math.isfinite(r["noise_std_N"])
-                and "diverged" not in str(r.get("status", ""))):
+                and abs(r["t50_ms"] - target) <= 0.1 * target
+                and "diverged" not in status and "off its target" not in status):
             prev = at.get(r["observer"])
             if prev is None or abs(r["t50_ms"] - target) < abs(prev["t50_ms"] - target):
                 at[r["observer"]] = r

@@ -182,6 +182,12 @@ def calibration_key(observer: str, preset: str, side: str) -> str:
     return repr((observer, parts))
 
 
+def _front_start(cal: tuning.Calibration) -> float:
+    """Where a front point's bracket starts: the matched factor, or the published tuning
+    when the matched one was not found (it may be where the runs diverge)."""
+    return cal.scale if cal.matched else 1.0
+
+
 Progress = Callable[[str, int, int], None]
 
 
@@ -232,7 +238,7 @@ def run(p: Plan, jobs: int | None = None, progress: Progress | None = None) -> d
     if p.front:
         front_cals = phase("front t50", _calibrate, [
             (o, base, "slave", r * tuning.TARGET, FRONT_TOLERANCE * r * tuning.TARGET,
-             cals[(o, base, "slave")].scale) for o in p.observers for r in FRONT])
+             _front_start(cals[(o, base, "slave")])) for o in p.observers for r in FRONT])
     scale = {(o, "published"): 1.0 for o in p.observers}
     scale.update({(o, "matched"): cals[(o, base, "slave")].scale for o in p.observers})
     open_tasks = [(c, o, lab, scale[(o, lab)], over[(o, base, lab)],
