@@ -7,7 +7,7 @@ import pytest
 from teleobs import conformance
 from teleobs.channel import CHANNELS, MasterToSlave, SlaveToMaster
 from teleobs.channel.network import Link
-from teleobs.controllers import CONTROLLERS, MasterGains, SlaveGains
+from teleobs.controllers import CONTROLLERS, MasterGains, SlaveGains, TaskGains
 from teleobs.interaction import ENVIRONMENTS, OPERATORS
 from teleobs.model.registry import BACKENDS, ROBOTS
 from teleobs.observers import ForceEstimate
@@ -48,6 +48,10 @@ def _controller(name, model, dt):
     if name == "master-force":
         return CONTROLLERS[name](model.instance(), MasterGains(*(np.eye(n) * g for g in
                                                                   (0.5, 1.4, 20.0, 100.0))), dt)
+    if name == "master-task":
+        return CONTROLLERS[name](model.instance(), TaskGains(0.02, 0.3, 0.05, 1.0,
+                                                             np.eye(n) * 20.0,
+                                                             np.eye(n) * 100.0), dt)
     return CONTROLLERS[name](model.instance(), SlaveGains(np.eye(n) * 20.0, np.eye(n) * 100.0))
 
 
@@ -58,7 +62,7 @@ def test_every_controller_conforms(name, case, rng):
     sc, model = _model(case)
     est = _estimate(model, rng)
     n, m = model.nq, model.n_task
-    packet = (SlaveToMaster(rng.normal(0, 1, m)) if name == "master-force" else
+    packet = (SlaveToMaster(rng.normal(0, 1, m)) if name.startswith("master-") else
               MasterToSlave(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.normal(0, 1, n)))
     conformance.check_controller(_controller(name, model, sc.dt), est, packet, sc.dt, n)
 

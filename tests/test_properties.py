@@ -57,6 +57,8 @@ def valid_value(meta):
     if check == "delay":  # one for both directions, or [forward, backward]
         return st.one_of(st.floats(0.0, 1.0), st.lists(st.floats(0.0, 1.0), min_size=2,
                                                        max_size=2))
+    if check == "qref":  # "start", or a vector as "any"
+        return st.one_of(st.just("start"), valid_value({**meta, "check": "any"}))
     if check == "path":  # waypoints [t, x, y], times increasing
         times = st.lists(st.floats(0.0, 100.0), max_size=5, unique=True).map(sorted)
         return times.flatmap(lambda ts: st.tuples(*[
@@ -97,6 +99,9 @@ def invalid_value(meta):
     if check == "delay":
         return st.one_of(st.floats(max_value=-1e-12), st.just([0.1, 0.2, 0.3]), st.just([]),
                          st.just([0.1, math.nan]), always)
+    if check == "qref":
+        return st.one_of(st.just("begin"), st.just([0.0]), st.just([0.0, math.nan]),
+                         st.just([0.0, 1.0, 2.0]), st.booleans())
     if check == "path":
         return st.one_of(st.just([[0.0, 1.0]]), st.just([[1.0, 0.0, 0.0], [0.5, 0.0, 0.0]]),
                          st.just([[-1.0, 0.0, 0.0]]), st.just([[0.0, math.nan, 0.0]]),
@@ -136,6 +141,11 @@ def valid_changes(draw):
         changes["channel.drift_correction"] = draw(st.one_of(st.just(0.0),
                                                              st.floats(1e-3, 10.0)))
         changes["channel.method"] = "wave"
+    if draw(st.booleans()):  # a choice key, so not among NUMERIC: drawn here
+        changes["controller.master.law"] = draw(st.sampled_from(["joint", "task"]))
+    if changes.get("controller.master.law") == "task":  # it needs the slave's f̂_e
+        changes["channel.method"] = "none"
+        changes.pop("channel.drift_correction", None)
     if "limits.max_samples" in changes:  # must allow its 1001 samples
         changes["limits.max_samples"] = draw(st.integers(1001, 10**9))
     changes["duration"], changes["dt"] = 1.0, 1e-3

@@ -10,6 +10,7 @@ from typing import Any, Protocol
 from .._types import Vector
 from ..observers import ForceEstimate
 from .master_force import MasterForceController, MasterGains, MasterState
+from .master_task import MasterTaskController, TaskGains, TaskState
 from .slave_position import SlaveGains, SlavePositionController
 
 
@@ -26,7 +27,11 @@ class Controller(Protocol):
 
 
 #: the control laws of each side (the paper's: master force law, slave position law)
-CONTROLLERS = {"master-force": MasterForceController, "slave-position": SlavePositionController}
+CONTROLLERS = {"master-force": MasterForceController, "master-task": MasterTaskController,
+               "slave-position": SlavePositionController}
+#: ``controller.master.law`` -> the master's law in `CONTROLLERS`
+MASTER_LAWS = {"joint": "master-force", "task": "master-task"}
 
-__all__ = ["CONTROLLERS", "Controller", "MasterForceController", "MasterGains", "MasterState",
-           "SlaveGains", "SlavePositionController"]
+__all__ = ["CONTROLLERS", "MASTER_LAWS", "Controller", "MasterForceController", "MasterGains",
+           "MasterState", "MasterTaskController", "SlaveGains", "SlavePositionController",
+           "TaskGains", "TaskState"]

@@ -79,12 +79,26 @@ def master_torque(model, q, v, f_h, f_e, effort, joint, theta, integral, K_mc, K
     mv(K_mic, integral, w, n, n)
     for i in range(n):
         u[i] = u[i] + w[i]
-    mv(K_md, v, w, n, n)
     for i in range(n):
         err[i] = (q_ref[i] + u[i]) - q[i]
+    hold_accel(K_md, K_mp, v, err, w, a_m, n)
+    master_output(model, q, v, a_m, theta, f_h, J, w, tau, n, m)
+
+
+@njit(inline="always")
+def hold_accel(K_md, K_mp, v, err, w, a_m, n):
+    """(13a): ``a_m = −K_md v̂ + K_mp err``, ``err`` the joint reference minus ``q̂`` (the
+    paper's ``q_ref + q_f − q̂``; the task law's ``q_r − q̂``); ``w`` scratch (n,)."""
+    mv(K_md, v, w, n, n)
     mv(K_mp, err, a_m, n, n)
     for i in range(n):
         a_m[i] = -w[i] + a_m[i]
+
+
+@njit(inline="always")
+def master_output(model, q, v, a_m, theta, f_h, J, w, tau, n, m):
+    """(11): ``tau = M(q̂,θ̂) a_m + C(q̂,v̂,θ̂) v̂ + g(q̂,θ̂) − J(q̂)ᵀ f̂_h``, ``J`` holding
+    ``J(q̂)``; ``w`` scratch (n,)."""
     inverse_dynamics(model, q, v, a_m, theta, tau)
     mtv(J, f_h, w, m, n)
     for i in range(n):
@@ -126,5 +140,5 @@ class MasterForceController:
         return MasterState(integral), tau
 
 
-__all__ = ["MasterForceController", "MasterGains", "MasterState", "master_torque",
-           "master_work"]
+__all__ = ["MasterForceController", "MasterGains", "MasterState", "hold_accel",
+           "master_output", "master_torque", "master_work"]

@@ -19,6 +19,7 @@ from typing import Any
 from ..channel.coupling import METHODS
 from ..channel.network import JITTER_MODELS, LOSS_MODELS, MISSING, ORDERS
 from ..channel.profiles import PROFILES
+from ..controllers import MASTER_LAWS
 from ..interaction import ENVIRONMENTS, OPERATORS
 from ..model.registry import BACKENDS, ROBOTS, SHIPPED
 from ..observers import DISCRETISATIONS, OBSERVERS
@@ -161,9 +162,21 @@ class MasterGainsConfig:
     K_mic: Vec = param((1.4, 1.4), "rad/(N·m·s)", "integral force gain", "nonneg", "n")
     K_md: Vec = param((200.0, 200.0), "1/s", "velocity gain", "nonneg", "n")
     K_mp: Vec = param((5000.0, 5000.0), "1/s²", "position gain", "nonneg", "n")
-    q_ref: Vec = param((), "rad", "joint configuration (13a) holds the master about: "
-                       "a_m = −K_md v̂ + K_mp (q_ref + q_f − q̂); empty: zero, as in the paper",
-                       "any", "n?")
+    q_ref: Vec | str = param((), "rad", "joint configuration the master is held about "
+                             "((13a): a_m = −K_md v̂ + K_mp (q_ref + q_f − q̂)); \"start\": "
+                             "robot.q0; empty: zero, as in the paper", "qref", "n?")
+    law: str = param("joint", "-", "joint: the paper's (11), (13), the force error through Jᵀ "
+                     "to a joint offset; task: task-space admittance, the end-effector reference "
+                     "moved by the force error and followed by damped least squares "
+                     "(controllers.master_task)", "choice", choices=tuple(MASTER_LAWS))
+    K_tc: float = param(0.02, "m/N", "law = task: proportional force gain (every task axis)",
+                        "nonneg")
+    K_tic: float = param(0.3, "m/(N·s)", "law = task: integral force gain (every task axis)",
+                         "nonneg")
+    dls_damping: float = param(0.05, "m", "law = task: damping λ of the resolved-rate step "
+                               "Jᵀ (J Jᵀ + λ² I)⁻¹ Δx", "positive")
+    task_speed: float = param(1.0, "m/s", "law = task: the end-effector reference moves at "
+                              "most this fast", "positive")
 
 
 @dataclass(frozen=True, kw_only=True)

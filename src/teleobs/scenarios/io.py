@@ -320,6 +320,10 @@ def _channel_cross_check(sc: Scenario) -> None:
     if 0.0 < ch.drift_correction < sc.dt:
         raise ScenarioError(f"channel.drift_correction = {ch.drift_correction:g}: shorter than "
                             f"one sample period (dt = {sc.dt:g} s); 0 turns it off")
+    law = sc.controller.master.law
+    if law == "task" and ch.method != "none":
+        raise ScenarioError(f"controller.master.law = {law!r}: needs the slave's f̂_e, "
+                            f"channel.method = 'none' (it is {ch.method!r})")
     if ch.burst_length < 1.0:
         raise ScenarioError(f"channel.burst_length = {ch.burst_length:g}: must be >= 1 packet")
     if ch.loss_model == "gilbert-elliott" and ch.loss > ch.burst_length / (ch.burst_length + 1):
@@ -661,6 +665,12 @@ def check_value(key: str, value: Any, meta: Any, dims: dict[str, int], default: 
                 or any(isinstance(a, bool) or a not in (0, 1, 2) for a in value)):
             raise fail("expected distinct world axes among 0, 1, 2 (x, y, z)")
         return tuple(int(a) for a in value)
+    if check == "qref":  # "start", or a vector as "any"
+        if isinstance(value, str):
+            if value != "start":
+                raise fail('expected "start" or a list of numbers')
+            return value
+        check = "any"
     if length is None:
         return _number(value, check, fail)
     optional = length.endswith("?")

@@ -5,14 +5,15 @@ registries (`model.registry.ROBOTS`, `observers.OBSERVERS`, `interaction.ENVIRON
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
-from .._types import as_matrix
+from .._types import Vector, as_matrix
 from ..channel import CHANNELS, Channel
 from ..channel.coupling import METHODS
 from ..channel.network import Link
-from ..controllers import CONTROLLERS, MasterGains, SlaveGains
+from ..controllers import CONTROLLERS, MASTER_LAWS, Controller, MasterGains, SlaveGains, TaskGains
 from ..interaction import ENVIRONMENTS, OPERATORS, Agent
 from ..model import ManipulatorModel
 from ..model.registry import ROBOTS
@@ -22,8 +23,8 @@ from ..scenarios import Scenario
 from .system import Coupling, TeleopSystem
 
 MASTER, SLAVE = +1.0, -1.0  # signs of J(q)ᵀ f in (15a) and (15b)
-#: the paper's laws
-MASTER_LAW, SLAVE_LAW = "master-force", "slave-position"
+#: the paper's slave law (the master's is ``controller.master.law``'s)
+SLAVE_LAW = "slave-position"
 
 
 def channel_kind(sc: Scenario) -> str:
@@ -107,12 +108,33 @@ def build_observer(sc: Scenario, model: ManipulatorModel, side: str) -> ForceObs
     return OBSERVERS[sc.observer].from_scenario(sc, model.instance(), side, sign)
 
 
+def master_reference(sc: Scenario, n: int) -> Vector:
+    """``controller.master.q_ref`` as a vector (n,): zero when empty, ``robot.q0`` for
+    ``"start"``."""
+    q_ref = sc.controller.master.q_ref
+    if q_ref == "start":
+        return np.array(sc.robot.q0, dtype=float)
+    return np.array(q_ref, dtype=float) if q_ref else np.zeros(n)
+
+
+def build_master(sc: Scenario, model: ManipulatorModel, q_ref: Vector) -> Controller:
+    """The master's law, ``controller.master.law`` (`controllers.MASTER_LAWS`)."""
+    gm = sc.controller.master
+    cls = CONTROLLERS[MASTER_LAWS[gm.law]]
+    if gm.law == "task":
+        gains: Any = TaskGains(gm.K_tc, gm.K_tic, gm.dls_damping, gm.task_speed,
+                               as_matrix(gm.K_md), as_matrix(gm.K_mp))
+    else:
+        gains = MasterGains(*(as_matrix(g) for g in (gm.K_mc, gm.K_mic, gm.K_md, gm.K_mp)))
+    return cls(model.instance(), gains, sc.dt, q_ref)
+
+
 def build(sc: Scenario) -> TeleopSystem:
     """Every component of the teleoperator described by ``sc``; each has its own model
     instance (`ManipulatorModel.instance`)."""
     model = build_model(sc)
-    gm, gs = sc.controller.master, sc.controller.slave
-    q_ref = np.array(gm.q_ref, dtype=float) if gm.q_ref else np.zeros(model.nq)
+    gs = sc.controller.slave
+    q_ref = master_reference(sc, model.nq)
     sensor = build_sensor(sc)
     channels = build_channels(sc)
     return TeleopSystem(
@@ -127,10 +149,7 @@ def build(sc: Scenario) -> TeleopSystem:
         observer_s=build_observer(sc, model, "slave"),
         channel_ms=channels[0],
         channel_sm=channels[1],
-        controller_m=CONTROLLERS[MASTER_LAW](
-            model.instance(),
-            MasterGains(*(as_matrix(g) for g in (gm.K_mc, gm.K_mic, gm.K_md, gm.K_mp))),
-            sc.dt, q_ref),
+        controller_m=build_master(sc, model, q_ref),
         controller_s=CONTROLLERS[SLAVE_LAW](model.instance(),
                                             SlaveGains(as_matrix(gs.K_sd), as_matrix(gs.K_sp))),
         dt=sc.dt,
@@ -140,5 +159,6 @@ def build(sc: Scenario) -> TeleopSystem:
     )
 
 
-__all__ = ["as_matrix", "build", "build_coupling", "build_environment", "build_model",
-           "build_observer", "build_operator", "build_sensor", "gate_threshold", "true_theta"]
+__all__ = ["as_matrix", "build", "build_coupling", "build_environment", "build_master",
+           "build_model", "build_observer", "build_operator", "build_sensor", "gate_threshold",
+           "master_reference", "true_theta"]

@@ -28,6 +28,7 @@ from ..channel.coupling import (
     slave_port,
 )
 from ..controllers.master_force import master_torque, master_work
+from ..controllers.master_task import task_torque, task_work
 from ..controllers.slave_position import slave_torque, slave_work
 from ..model.planar2r_kernels import N_TASK, N_THETA, NQ, force_accel, jacobian
 from ..observers.eaob_kernels import eaob_step, eaob_step_chain, eaob_work
@@ -55,6 +56,9 @@ OBSERVERS = {"eaob": EAOB, "nicosia": NICOSIA, "eso": ESO, "momentum": MOMENTUM,
 #: the momentum observer's velocity sources (`observers.momentum.SOURCES`) -> `run`'s branch
 DIFFERENCE = 5
 SOURCES = {"difference": DIFFERENCE, "nicosia": NICOSIA, "eso": ESO, "eaob": EAOB}
+#: ``Params.law``: the paper's master law (13), or the task-space one (`controllers.master_task`)
+JOINT, TASK = 0, 1
+LAWS = {"joint": JOINT, "task": TASK}
 #: samples between two looks at the stop request (a sample is a few µs: ~5 ms)
 STOP_EVERY = 1024
 #: the record's layout for the closed-form arm (a global: numba compiles it in as constants)
@@ -71,7 +75,8 @@ Params = namedtuple("Params", [
     "L", "eso_order",
     "vsource", "mom_K", "mom_order", "mom_exact", "v_cutoff", "mom_theta", "mom_threshold",
     "mom_damping", "sta_alpha", "sta_lam", "sta_cutoff",
-    "K_mc", "K_mic", "K_md", "K_mp", "K_sd", "K_sp", "q_ref", "limits", "positive_theta",
+    "K_mc", "K_mic", "K_md", "K_mp", "K_sd", "K_sp", "q_ref", "law", "task", "limits",
+    "positive_theta",
     "method", "b", "max_damping", "drift", "rx_f0", "rx_b0",
 ])
 #: the network's schedule (`channel.network.NetworkChannel.schedule`), per direction
@@ -159,7 +164,10 @@ def run(rec, ctrl, n_steps, pr, draws, net, cov):
         QV[s, :n], QV[s, n:] = pr.q0, pr.v0
         XS[s, :n], XS[s, n:2 * n], y_sta[s] = pr.q0, pr.v0, pr.q0
         momentum_at(geo, pr.q0, pr.v0, pr.mom_theta, PD[s], mowork, n)
+    # the master law's state: (13b)'s integral (n), or the task law's [∫e (m), q_r (n)]
     integral = np.zeros(n)
+    tstate = np.zeros(m + n)
+    tstate[m:] = pr.q_ref
     tau = np.zeros((2, n))
     y = np.empty((2, n))
     y_held = np.empty((2, n))
@@ -175,6 +183,7 @@ def run(rec, ctrl, n_steps, pr, draws, net, cov):
     # the drivers' scratch
     ework, nwork, zwork = eaob_work(n, nx), nicosia_work(n, m), eso_work(n, m, pr.eso_order)
     mwork, swork, pwork = master_work(n, m), slave_work(n, m), plant_work(n, m)
+    kwork = task_work(n, m)
     J, f = np.empty((m, n)), np.empty(m)
     L = np.zeros((nx, nx))
     # the coupling (`channel.coupling`): the packets sent and held, the ports' books
@@ -284,9 +293,14 @@ def run(rec, ctrl, n_steps, pr, draws, net, cov):
             pc[0] = master_effort(pr.method, pr.b, dt, pr.max_damping, pr.drift, ev[0], tau_rx,
                                   rx_b, st[0], effort, n, m)
         # 4 control
-        master_torque(geo, eq[0], ev[0], ef[0], rx_b[:m], effort, pr.method != NONE, eth[0],
-                      integral, pr.K_mc, pr.K_mic, pr.K_md, pr.K_mp, dt, pr.q_ref, mwork, tau[0],
-                      n, m)
+        if pr.law == TASK:
+            task_torque(geo, eq[0], ev[0], ef[0], rx_b[:m], eth[0], tstate, pr.task[0],
+                        pr.task[1], pr.task[2], pr.task[3], pr.K_md, pr.K_mp, dt, pr.q_ref,
+                        kwork, tau[0], n, m)
+        else:
+            master_torque(geo, eq[0], ev[0], ef[0], rx_b[:m], effort, pr.method != NONE,
+                          eth[0], integral, pr.K_mc, pr.K_mic, pr.K_md, pr.K_mp, dt, pr.q_ref,
+                          mwork, tau[0], n, m)
         slave_torque(geo, eq[1], ev[1], ef[1], eth[1], q_d, v_d, a_d, pr.K_sd, pr.K_sp,
                      swork, tau[1], n, m)
         # 6 record (before 5 moves the arms on)
@@ -339,5 +353,5 @@ def run(rec, ctrl, n_steps, pr, draws, net, cov):
     return n_steps, OK, 0, 0.0
 
 
-__all__ = ["DIFFERENCE", "EAOB", "ESO", "MOMENTUM", "NICOSIA", "OBSERVERS", "SOURCES", "STA",
-           "STOP_EVERY", "Draws", "Net", "Params", "run"]
+__all__ = ["DIFFERENCE", "EAOB", "ESO", "JOINT", "LAWS", "MOMENTUM", "NICOSIA", "OBSERVERS",
+           "SOURCES", "STA", "STOP_EVERY", "TASK", "Draws", "Net", "Params", "run"]

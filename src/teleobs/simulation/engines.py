@@ -27,6 +27,7 @@ import numpy as np
 from .. import _signals
 from .._jit import NUMBA_ERROR
 from ..channel.coupling import initial_packets
+from ..controllers.master_task import TASK_GAINS
 from ..model.planar2r_kernels import NQ
 from ..record import Layout
 from ..scenarios import Scenario
@@ -238,7 +239,7 @@ class CompiledEngine:
         """The compiled loop's `compiled.Params`, `compiled.Draws` and `compiled.Net` for
         ``sc`` and the channel's summary, read from the components `build` makes of it (so that
         the scenario is read in one place)."""
-        from .compiled import DIFFERENCE, LAYOUT, OBSERVERS, SOURCES, Draws, Net, Params
+        from .compiled import DIFFERENCE, LAWS, LAYOUT, OBSERVERS, SOURCES, Draws, Net, Params
 
         sy = build(sc)
         n = NQ
@@ -317,9 +318,11 @@ class CompiledEngine:
             mom_threshold=float(ms[0].singular_threshold) if ms else 0.0,
             mom_damping=float(ms[0].damping) if ms else 0.0,
             sta_alpha=sta_alpha, sta_lam=sta_lam, sta_cutoff=float(sta_cutoff),
-            K_mc=gm.gains.K_mc, K_mic=gm.gains.K_mic, K_md=gm.gains.K_md,
-            K_mp=gm.gains.K_mp, K_sd=gs.gains.K_sd, K_sp=gs.gains.K_sp,
-            q_ref=gm.q_ref,
+            K_mc=getattr(gm.gains, "K_mc", np.zeros((n, n))),
+            K_mic=getattr(gm.gains, "K_mic", np.zeros((n, n))),
+            K_md=gm.gains.K_md, K_mp=gm.gains.K_mp, K_sd=gs.gains.K_sd, K_sp=gs.gains.K_sp,
+            q_ref=gm.q_ref, law=LAWS[sc.controller.master.law],
+            task=np.array([getattr(gm.gains, k, 0.0) for k in TASK_GAINS]),
             limits=np.array([lim.max_speed, lim.max_force, lim.max_innovation,
                              float(lim.max_failed_samples)]),
             positive_theta=True,
