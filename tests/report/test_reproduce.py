@@ -52,6 +52,13 @@ def test_every_output_is_written(out):
     for disc in ("kalman-bucy", "cd-ekf", "discrete"):
         assert disc in study
     assert "| 0.1 |" in study and "| 1 |" in study
+    # the force-law map: the quick count of set-ups, every panel, both runs of each
+    law = out / "forcelaw"
+    for f in ("runs.csv", "summary.csv", "map.png", "map.pdf"):
+        assert (law / f).is_file(), f
+    runs = (law / "runs.csv").read_text().strip().splitlines()
+    assert len(runs) == 1 + 4 * 2 * 2 * 2 * 2
+    assert len((law / "summary.csv").read_text().strip().splitlines()) == 1 + 8
 
 
 def test_existing_output_is_refused(out, capsys):
@@ -82,7 +89,9 @@ def test_report_links_and_contents(out):
     assert 'src="data:image/gif;base64,' in page
     assert "animation/animation.html" in files
     # tables scroll inside their own box
-    assert page.count('<div class="scroll"><table') == 5  # the delay study's table too
+    # the delay study's table and the force-law map's too
+    assert page.count('<div class="scroll"><table') == 6
+    assert 'id="forcelaw"' in page
 
 
 def test_report_loads_in_a_headless_browser(out, tmp_path):
@@ -99,7 +108,8 @@ def test_report_loads_in_a_headless_browser(out, tmp_path):
     ok, total = map(int, loaded.groups())
     # 16 paper figures, 4 comparisons, 2 robots, 7 per-run figures for each of 6 cases, and
     # the animation
-    assert total == 22 + 6 * 7 + 1 + 2 and ok == total  # + the delay study's two figures
+    # + the delay study's two figures and the force-law map
+    assert total == 22 + 6 * 7 + 1 + 2 + 1 and ok == total
     assert '<table id="claims">' in dom and "C8" in dom
     for width in (700, 1280):
         shot = tmp_path / f"shot{width}.png"

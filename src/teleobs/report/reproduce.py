@@ -13,7 +13,11 @@ Runs (each a `RunSpec`, re-runnable alone with ``teleobs run``):
 - beyond the paper, the delay study (`delay`, into ``delay/``): delay × loss × coupling method
   on ``delay/intercontinental-none``, ``seeds`` seeds (at most 10) of the preset's 12 s; a
   ``duration`` below the default 10 s makes it quick (a reduced grid, 2 seeds, runs of
-  ``duration``).
+  ``duration``);
+- beyond the paper, the force law (`forcelaw`, into ``forcelaw/``): a robustness map of the
+  master's two laws, `forcelaw.SETUPS` drawn set-ups (`forcelaw.QUICK_SETUPS` in a quick
+  reproduce) × two starts × both laws × two EAOB tunings (the preset's, and θ known) × q0 as
+  given and moved by 1e-9 rad, 20 s each.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
 from ..scenarios import load_scenario
 from ..simulation.engines import choose
-from . import delay, figures, runplot
+from . import delay, figures, forcelaw, runplot
 from .animate import animate
 from .claims import claims_markdown, evaluate
 from .html import Section, figure, markdown_table, page
@@ -99,8 +103,9 @@ def reproduce(out: str | Path, seeds: int = 10, jobs: int | None = None,
         results = run_all(specs, jobs, progress)
         seconds = time.perf_counter() - start
         with output.writing() as tmp:
-            extra = _delay_study(tmp, seeds, duration, jobs, quiet)
-            claims = _write(tmp, specs, results, seeds, duration, seconds, jobs, quiet, [extra])
+            extra = [_delay_study(tmp, seeds, duration, jobs, quiet),
+                     _forcelaw_study(tmp, duration, jobs, quiet)]
+            claims = _write(tmp, specs, results, seeds, duration, seconds, jobs, quiet, extra)
     return claims
 
 
@@ -118,6 +123,18 @@ def _delay_study(d: Path, seeds: int, duration: float, jobs: int | None,
     seconds = time.perf_counter() - start
     delay.figures(d / "delay", summary, delay.read_runs(d / "delay"))
     return delay.section(d, d / "delay", summary, n, duration if quick else None, seconds)
+
+
+def _forcelaw_study(d: Path, duration: float, jobs: int | None, quiet: bool) -> Section:
+    """Beyond the paper: the force-law map (`forcelaw`) into ``d/forcelaw``; a ``duration``
+    below the default 10 s is a quick reproduce (`forcelaw.QUICK_SETUPS` set-ups)."""
+    count = forcelaw.QUICK_SETUPS if duration < 10.0 else forcelaw.SETUPS
+    start = time.perf_counter()
+    summary = forcelaw.study(d / "forcelaw", jobs, count,
+                             progress=None if quiet else ProgressBar("forcelaw "))
+    seconds = time.perf_counter() - start
+    forcelaw.figure_map(d / "forcelaw", forcelaw.read_runs(d / "forcelaw"))
+    return forcelaw.section(d, d / "forcelaw", summary, count, forcelaw.DURATION, seconds)
 
 
 def _case_sections(d: Path) -> list[Section]:
