@@ -33,10 +33,13 @@ def refresh_cache(root: Path = Path(__file__).parent) -> bool:
     """Empty numba's on-disk cache of teleobs when any of teleobs's sources changed since it was
     written: numba checks only the file of a cached function itself, not the kernels it calls
     (which the compiled loop inlines), so an edited kernel would otherwise run in its old form.
+    The modules downstream of the simulation (`DOWNSTREAM`) do not count.
     Only the default cache beside the modules is handled (not one under NUMBA_CACHE_DIR).
     Returns whether the cache was emptied."""
     digest = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
+        if _downstream(path.relative_to(root)):
+            continue
         digest.update(path.relative_to(root).as_posix().encode())
         digest.update(path.read_bytes())
     stamp = root / "__pycache__" / "teleobs-sources.sha256"
@@ -53,6 +56,17 @@ def refresh_cache(root: Path = Path(__file__).parent) -> bool:
     except OSError:  # a read-only install: numba then caches elsewhere or not at all
         pass
     return True
+
+
+#: the modules downstream of the simulation (imports flow one way: no kernel can refer to
+#: them), whose edits leave the compiled kernels as they are; `tests/test_jit.py` checks
+#: that none holds a kernel and no kernel module imports one
+DOWNSTREAM = ("batch", "report", "compare", "metrics", "cli.py", "conformance.py",
+              "__main__.py", "_files.py", "_progress.py", "_signals.py")
+
+
+def _downstream(relative: Path) -> bool:
+    return relative.parts[0] in DOWNSTREAM
 
 
 if _numba is not None:

@@ -4,13 +4,15 @@
     teleobs keys
     teleobs run SCENARIO|FILE.toml [--observer ID] [--seed N] [--set KEY=VALUE]...
                 --out DIR [--force]
-    teleobs reproduce --out DIR [--seeds N] [--jobs J] [--duration S] [--force]
+    teleobs reproduce --out DIR [--seeds N] [--jobs J] [--duration S] [--force] [--cluster A]
     teleobs sweep SCENARIO --seeds N [--set KEY=VALUE]... [--jobs J] --out DIR [--force|--resume]
+                  [--cluster local|tcp://HOST:PORT]
     teleobs compare --out DIR [--seeds N] [--jobs J] [--observers ID,...] [--quick] [--force]
     teleobs animate RUN_DIR [--out DIR] [--format gif|mp4] [--speed X] [--fps N] [--force]
 
-Exit codes: 0 a completed simulation (also one that diverged: that is a result), 2 bad input,
-130 interrupted (Ctrl-C or SIGTERM; nothing half-written is left).
+Exit codes: 0 a completed simulation (also one that diverged: that is a result), 1 runs that
+failed on every try or a cluster lost mid-study (named; a sweep keeps the finished runs for
+--resume), 2 bad input, 130 interrupted (Ctrl-C or SIGTERM; nothing half-written is left).
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ from ._files import (
     silence_stdout,
     write_marker,
 )
+from .batch.cluster import ClusterError, ClusterLost
+from .batch.jobs import RunsFailed
 from .metrics import compute_metrics, finite_or_none
 from .observers import OBSERVERS
 from .report.rundir import RunDirError
@@ -106,6 +110,10 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--resume", action="store_true", help="finish an interrupted sweep: run only "
                     "what DIR.partial does not hold")
     sw.add_argument("--engine", choices=ENGINE_CHOICES, default="auto", help="as for run")
+    sw.add_argument("--cluster", type=_cluster, default=None, metavar="ADDRESS",
+                    help="run on Dask instead of worker processes: 'local' (a LocalCluster of "
+                         "--jobs workers) or a scheduler's tcp://HOST:PORT; needs "
+                         "pip install -e \".[cluster]\"")
     be = sub.add_parser("bench", help="speed of the hot path against filterpy, as a table")
     be.add_argument("--json", type=str, help="also write the figures to this JSON file")
     be.add_argument("--quick", action="store_true", help="few repetitions (a smoke test)")
@@ -119,6 +127,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="length of each run in s (default 10)")
     rep.add_argument("--force", action="store_true", help="replace an existing output directory")
     rep.add_argument("--engine", choices=ENGINE_CHOICES, default="auto", help="as for run")
+    rep.add_argument("--cluster", type=_cluster, default=None, metavar="ADDRESS",
+                     help="run on Dask, as for sweep (the figures are drawn here)")
     co = sub.add_parser("compare", help="every observer on the same cases, as published and "
                         "at matched delay, and the noise-delay front: compare.csv/md/html")
     co.add_argument("--out", required=True, type=str, help="output directory")
@@ -157,6 +167,16 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
     return value
+
+
+def _cluster(text: str) -> str:
+    from .batch.cluster import ClusterError, check_address
+
+    try:
+        return check_address(text)
+    except ClusterError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 'local' or a scheduler's "
+                                         "address, tcp://HOST:PORT") from None
 
 
 def _jobs(text: str) -> int:
@@ -368,7 +388,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     try:
         result = sweep(args.scenario, args.seeds, args.out, fixed, grid, args.jobs,
                        args.engine, args.force, resume=args.resume,
-                       command=_command_line(args))
+                       command=_command_line(args), cluster=args.cluster)
     except SweepError as exc:
         return _fail(str(exc))
     resumed = f", {result['resumed']} kept from the interrupted sweep" if result["resumed"] else ""
@@ -388,7 +408,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     start = time.monotonic()
     result = reproduce(args.out, seeds=args.seeds, jobs=args.jobs, duration=args.duration,
-                       force=args.force, engine=args.engine, command=_command_line(args))
+                       force=args.force, engine=args.engine, command=_command_line(args),
+                       cluster=args.cluster)
     print(f"{result['passed']} of {len(result['claims'])} claims pass (runs "
           f"{result['seconds']:.0f} s, everything with the figures "
           f"{time.monotonic() - start:.0f} s):")
@@ -521,8 +542,11 @@ def _dispatch(args: argparse.Namespace) -> int:
     try:
         with guarded_stdout():
             return _command(args)
-    except (ScenarioError, OutputError, EngineError, RunDirError) as exc:
+    except (ScenarioError, OutputError, EngineError, RunDirError, ClusterError) as exc:
         return _fail(str(exc))
+    except (RunsFailed, ClusterLost) as exc:  # not the 2 of bad input
+        print(f"teleobs: error: {exc}", file=sys.stderr)
+        return 1
     except Interrupted as exc:
         print(f"teleobs: {exc}", file=sys.stderr)
         return 130

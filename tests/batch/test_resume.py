@@ -46,7 +46,7 @@ def _interrupted(monkeypatch, args, out, finished):
     """Run the sweep ``args`` into ``out`` and interrupt it after ``finished`` runs."""
     real = SWEEP_MODULE.run_all
 
-    def run_some(specs, jobs=None, progress=None, on_result=None):
+    def run_some(specs, jobs=None, progress=None, on_result=None, cluster=None):
         real(list(specs)[:finished], 1, None, on_result)
         raise KeyboardInterrupt
 

@@ -17,8 +17,10 @@ from typing import Any
 from .. import _signals
 from .._progress import ProgressBar, RunProgress
 from ..metrics import compute_metrics
-from ..scenarios import Scenario, load_scenario
+from ..scenarios import Scenario, load_scenario, scenario_from_dict, scenario_to_dict
 from ..simulation import Trajectory, simulate
+from ..simulation.engines import choose
+from .cluster import Cluster
 
 
 @dataclass(frozen=True)
@@ -70,12 +72,42 @@ def _scenario(spec: RunSpec) -> Scenario:
 def execute(spec: RunSpec, progress: Callable[[float], None] | None = None) -> RunResult:
     """Run one spec (in whatever process calls it); ``progress`` sees the simulated time
     reached now and then (`simulate`)."""
-    sc = _scenario(spec)
+    return _run(spec, _scenario(spec), spec.engine, progress)
+
+
+def _run(spec: RunSpec, sc: Scenario, engine: str,
+         progress: Callable[[float], None] | None = None) -> RunResult:
     start = time.perf_counter()
-    traj = simulate(sc, engine=spec.engine, progress=progress)
+    traj = simulate(sc, engine=engine, progress=progress)
     seconds = time.perf_counter() - start
     return RunResult(spec, compute_metrics(traj), traj if spec.keep_trajectory else None,
                      seconds)
+
+
+#: a run as a cluster's worker gets it: the spec, its resolved scenario (`scenario_to_dict`),
+#: and the engine chosen for it here (nothing is read from the worker's files or chosen there)
+Resolved = tuple[RunSpec, dict[str, Any], str]
+
+
+def resolve(specs: list[RunSpec]) -> list[Resolved]:
+    """Each spec with its resolved scenario and engine (loaded once per setting: only the
+    seed differs between the seeds of a setting)."""
+    seen: dict[tuple[str, str, str, tuple[tuple[str, Any], ...]], tuple[dict, str]] = {}
+    out = []
+    for spec in specs:
+        key = (spec.preset, spec.observer, spec.engine, spec.changes)
+        if key not in seen:
+            sc = _scenario(spec)
+            seen[key] = (scenario_to_dict(sc), choose(sc, spec.engine).name)
+        data, engine = seen[key]
+        out.append((spec, {**data, "seed": spec.seed}, engine))
+    return out
+
+
+def run_resolved(task: Resolved) -> RunResult:
+    """`execute` of a resolved run (`resolve`), on a cluster's worker."""
+    spec, data, engine = task
+    return _run(spec, scenario_from_dict(data), engine)
 
 
 def durations(specs: list[RunSpec]) -> list[float]:
@@ -109,17 +141,28 @@ def _start_worker(reached: Any) -> None:
     _signals.worker_defaults()
 
 
-def _execute_at(task: tuple[int, RunSpec]) -> tuple[int, RunResult]:
-    """`execute` in a worker, writing the simulated time reached into ``_reached[i]``."""
+def _execute_at(task: tuple[int, RunSpec]) -> tuple[int, RunResult | str]:
+    """`execute` in a worker, writing the simulated time reached into ``_reached[i]``; the
+    error, on one line, in place of the result of a run that raised."""
     i, spec = task
     reached = _reached
-    if reached is None:
-        return i, execute(spec)
 
     def report(t: float) -> None:
         reached[i] = t
 
-    return i, execute(spec, report)
+    return i, guarded(spec, None if reached is None else report)
+
+
+def guarded(spec: RunSpec, progress: Callable[[float], None] | None = None
+            ) -> RunResult | str:
+    """`execute`, or what the exception it raised says (``Type: message``, one line); an
+    interruption is raised, not returned."""
+    try:
+        return execute(spec, progress)
+    except Exception as exc:
+        _signals.check()  # raised because of an interruption: that is not the run's failure
+        text = " ".join(str(exc).split())
+        return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def available_cores() -> int:
@@ -131,10 +174,26 @@ def available_cores() -> int:
 
 
 def fork_map(fn: Callable[[Any], Any], tasks: Sequence[Any], jobs: int | None,
-             take: Callable[[Any], None], chunksize: int = 1) -> None:
+             take: Callable[[Any], None], chunksize: int = 1,
+             cluster: Cluster | None = None) -> None:
     """``take(fn(task))`` for every task, in order, ``jobs`` forked workers at a time (all
-    cores by default; one: in this process). The workers inherit the parent's compiled
+    cores by default; one: in this process), or on ``cluster`` (`batch.cluster`: each task
+    keyed by ``fn`` and the task itself). The forked workers inherit the parent's compiled
     kernels, and start and stop with the signals held back (`_signals.blocked`)."""
+    if cluster is not None:
+        name = fn.__name__.strip("_").replace("_", "-")
+        labels = [f"{name} task {i}: {task!r}" for i, task in enumerate(tasks)]
+        ready: dict[int, Any] = {}
+        upto = 0
+        with cluster.map(fn, tasks, labels, name) as arriving:
+            for i, result, error in arriving:
+                if error is not None:
+                    raise RunsFailed({f"{fn.__name__} task {i}": error}, len(tasks))
+                ready[i] = result
+                while upto in ready:  # in order, as the process pool gives them
+                    take(ready.pop(upto))
+                    upto += 1
+        return
     jobs = min(jobs or available_cores(), max(len(tasks), 1))
     if jobs == 1:
         for task in tasks:
@@ -153,19 +212,35 @@ def fork_map(fn: Callable[[Any], Any], tasks: Sequence[Any], jobs: int | None,
             pool.shutdown(wait=True, cancel_futures=True)
 
 
+class RunsFailed(RuntimeError):
+    """Runs that raised (on every try): their keys and errors; every other run finished."""
+
+    def __init__(self, failures: dict[str, str], total: int,
+                 results: dict[str, RunResult] | None = None, note: str = ""):
+        self.failures, self.total, self.results = failures, total, results or {}
+        key, error = next(iter(failures.items()))
+        n = len(failures)
+        super().__init__(f"{n} of {total} run{'' if total == 1 else 's'} failed "
+                         f"(first: {key!r}: {error}){note}")
+
+
 def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
             progress: Callable[[int, int, str], None] | None = None,
             on_result: Callable[[RunResult], None] | None = None,
-            tick: float = 0.5) -> dict[str, RunResult]:
-    """Run every spec, ``jobs`` worker processes at a time (all cores by default, never more).
+            tick: float = 0.5, cluster: Cluster | None = None) -> dict[str, RunResult]:
+    """Run every spec, ``jobs`` worker processes at a time (all cores by default, never more),
+    or on ``cluster`` (`batch.cluster`; each run a task keyed by its spec).
 
     ``on_result`` sees each result as it arrives (in completion order), then ``progress``
     sees ``(runs done, runs in all, key)``. A ``progress`` with a ``tick`` method (a
     `ProgressBar`) is instead ticked with ``(done, total, fraction, workers, what)``, where
-    ``fraction`` is the share of the total simulated time done (the runs running included:
-    workers write the simulated time each run has reached into shared memory): after each
-    result, and every ``tick`` s while the parent waits (with one job, whenever the run
-    reports its time, `engines.PROGRESS_EVERY`).
+    ``fraction`` is the share of the total simulated time done (in the process pool the runs
+    running included: workers write the simulated time each run has reached into shared
+    memory): after each result, and every ``tick`` s while the parent waits (with one job,
+    whenever the run reports its time, `engines.PROGRESS_EVERY`).
+
+    A run that raises does not stop the others: once every run has ended, `RunsFailed` names
+    the failed ones (and holds the results of the rest).
 
     An exception or an interruption in the parent terminates the workers at once. Workers are
     started and stopped with SIGINT and SIGTERM held back (`_signals.blocked`), so an
@@ -181,11 +256,14 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
         raise ValueError(f"jobs = {jobs}: must be between 1 and the {cores} cores available")
     jobs = min(jobs or cores, max(len(specs), 1))
     results: dict[str, RunResult] = {}
+    failures: dict[str, str] = {}
     ticker = getattr(progress, "tick", None)
     context = multiprocessing.get_context("fork")
     # the simulated time each run has reached; no lock (a worker terminated while holding it
     # would hang the parent): one double written by one worker at a time, read for display
-    reached: Any = context.RawArray("d", len(specs)) if ticker else None
+    reached: Any = None
+    if ticker:
+        reached = [0.0] * len(specs) if cluster else context.RawArray("d", len(specs))
     lengths = _lengths(specs) if ticker else []
     finished = [False] * len(specs)
     count = 0
@@ -200,20 +278,35 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
             fraction = sum(w * (d if f else min(max(r, 0.0), d))
                            for (d, w), f, r in zip(lengths, finished, reached,
                                                    strict=True)) / total
-        ticker(count, len(specs), fraction, jobs, what)
+        ticker(count, len(specs), fraction, cluster.workers() if cluster else jobs, what)
 
-    def take(i: int, res: RunResult) -> None:
+    def take(i: int, res: RunResult | str) -> None:
         nonlocal count
-        results[res.spec.key] = res
         finished[i] = True
         count += 1
-        if on_result:
-            on_result(res)
+        if isinstance(res, str):
+            failures[keys[i]] = res
+        else:
+            results[res.spec.key] = res
+            if on_result:
+                on_result(res)
         if ticker:
-            redraw(res.spec.key)
+            redraw(keys[i])
         elif progress:
-            progress(count, len(specs), res.spec.key)
+            progress(count, len(specs), keys[i])
 
+    def ended() -> dict[str, RunResult]:
+        done = {k: results[k] for k in keys if k in results}
+        if failures:
+            raise RunsFailed({k: failures[k] for k in keys if k in failures}, len(specs), done)
+        return done
+
+    if cluster is not None:
+        with cluster.map(run_resolved, resolve(specs), keys, "run", tick,
+                         (lambda: redraw("")) if ticker else None) as arriving:
+            for i, res, error in arriving:
+                take(i, res if error is None else error)
+        return ended()
     if specs and any(s.engine != "reference" for s in specs):
         # compile (or load from the cache) once here: forked workers inherit it
         execute(RunSpec(specs[0].preset, specs[0].observer, 0, (("duration", 0.002),)),
@@ -226,8 +319,8 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
                     reached[i] = t
                     redraw(what)
             _signals.check()  # an interruption lost on the way (`_signals`)
-            take(i, execute(spec, report))
-        return {k: results[k] for k in keys}
+            take(i, guarded(spec, report))
+        return ended()
     pool = None
     try:
         with _signals.blocked():
@@ -245,15 +338,15 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
                     except multiprocessing.TimeoutError:
                         _signals.check()
                         redraw(last)
-                last = res.spec.key
+                last = keys[i]
             take(i, res)
     finally:
         if pool is not None:
             with _signals.blocked():
                 pool.terminate()
                 pool.join()
-    return {k: results[k] for k in keys}
+    return ended()
 
 
-__all__ = ["ProgressBar", "RunProgress", "RunResult", "RunSpec", "available_cores", "durations",
-           "execute", "fork_map", "run_all"]
+__all__ = ["ProgressBar", "RunProgress", "RunResult", "RunSpec", "RunsFailed", "available_cores",
+           "durations", "execute", "fork_map", "guarded", "run_all"]

@@ -38,7 +38,8 @@ from .._files import (
 from ..metrics import ERRORS, finite_or_none
 from ..scenarios import dump_scenario, load_scenario
 from ..simulation.engines import EngineError, choose
-from .jobs import ProgressBar, RunResult, RunSpec, run_all
+from .cluster import Cluster, ClusterError, ClusterLost, check_address, connect
+from .jobs import ProgressBar, RunResult, RunsFailed, RunSpec, available_cores, run_all
 from .stats import get, summarise
 
 WINDOWS = ("whole", "second_half")
@@ -326,15 +327,22 @@ def _set_aside(path: Path) -> None:
 def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | None = None,
           grid: dict[str, list[Any]] | None = None, jobs: int | None = None,
           engine: str = "auto", force: bool = False, quiet: bool = False,
-          resume: bool = False, command: str = "") -> dict[str, Any]:
+          resume: bool = False, command: str = "", cluster: str | None = None
+          ) -> dict[str, Any]:
     """Run ``scenario`` for seeds ``0 … seeds−1`` at every grid point; write ``out``.
 
-    Each finished run is kept in `partial_dir` as it arrives; ``out`` appears, complete, only
-    at the end. After an interruption ``resume=True`` runs only what is missing, after
-    checking that the partial directory holds this same sweep. Everything that can be
-    checked (the values, the size, the output location) is, before any run starts.
+    The runs go to ``jobs`` worker processes, or to a Dask cluster (``cluster``: ``"local"``
+    or ``"tcp://HOST:PORT"``, `batch.cluster`); the tables do not depend on which. Each
+    finished run is kept in `partial_dir` as it arrives; ``out`` appears, complete, only at
+    the end. After an interruption ``resume=True`` runs only what is missing, after checking
+    that the partial directory holds this same sweep. A run that fails (on every try) leaves
+    ``out`` unwritten: the others stay kept, its error goes to ``failed.csv`` there, and a
+    resume runs it again. Everything that can be checked (the values, the size, the output
+    location, the cluster's address) is, before any run starts.
     """
     fixed, grid = dict(fixed or {}), dict(grid or {})
+    if cluster is not None:
+        check_address(cluster, jobs)
     check_size(seeds, grid)
     points = grid_points(fixed, grid)
     specs, hashes, first = _specs(scenario, points, seeds, engine)
@@ -342,6 +350,7 @@ def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | No
                                  "grid": grid, "engine": engine})
     with prepare_output(out, force, "sweep", command) as output:
         staging = partial_dir(output.real)
+        fresh_staging = not os.path.lexists(staging) or force
         try:
             done = _open_staging(output, staging, _record(definition, hashes), first,
                                  resume, force, command, {s.key for _, s in specs})
@@ -349,8 +358,18 @@ def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | No
             raise OutputError(f"{output.where}: cannot write {str(staging)!r}: {why(exc)}"
                               ) from None
         try:
-            result = _run_and_write(output, staging, specs, points, definition, grid, done,
-                                    jobs, quiet)
+            with connect(cluster, jobs, quiet, warm=engine != "reference") as workers:
+                result = _run_and_write(output, staging, specs, points, definition, grid,
+                                        done, jobs, quiet, workers)
+        except ClusterError:
+            if fresh_staging and not any((staging / "runs").glob("*.json")):
+                shutil.rmtree(staging, ignore_errors=True)  # nothing ran: nothing to resume
+            raise
+        except ClusterLost as exc:
+            kept = len(list((staging / "runs").glob("*.json")))
+            raise ClusterLost(f"{exc}; {kept} of {len(specs)} runs are kept in "
+                              f"{str(staging)!r}; the same command with --resume finishes "
+                              "the sweep") from None
         except KeyboardInterrupt:
             kept = len(list((staging / "runs").glob("*.json")))
             raise Interrupted(f"interrupted: {kept} of {len(specs)} runs kept in "
@@ -367,7 +386,8 @@ def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | No
 def _run_and_write(output: Output, staging: Path, specs: list[tuple[int, RunSpec]],
                    points: list[dict[str, Any]], definition: dict[str, Any],
                    grid: dict[str, list[Any]], done: dict[str, dict[str, Any]],
-                   jobs: int | None, quiet: bool) -> dict[str, Any]:
+                   jobs: int | None, quiet: bool, cluster: Cluster | None
+                   ) -> dict[str, Any]:
     """Run what DIR.partial does not hold, then write the tables into the output."""
     todo = [s for _, s in specs if s.key not in done]
 
@@ -380,7 +400,16 @@ def _run_and_write(output: Output, staging: Path, specs: list[tuple[int, RunSpec
                               f"{str(staging)!r}: {why(exc)}") from None
 
     start = time.perf_counter()
-    fresh = run_all(todo, jobs, None if quiet else ProgressBar("sweep"), keep)
+    try:
+        fresh = run_all(todo, jobs, None if quiet else ProgressBar("sweep"), keep,
+                        cluster=cluster)
+    except RunsFailed as exc:
+        _record_failures(staging, todo, exc)
+        kept = len(list((staging / "runs").glob("*.json")))
+        raise RunsFailed(exc.failures, len(todo), exc.results,
+                         f"; {kept} of {len(specs)} runs are kept in {str(staging)!r} and the "
+                         "errors in failed.csv there; the same command with --resume runs the "
+                         "failed ones again") from None
     seconds = time.perf_counter() - start
     metrics = {k: r["metrics"] for k, r in done.items()}
     metrics.update({k: r.metrics for k, r in fresh.items()})
@@ -392,9 +421,22 @@ def _run_and_write(output: Output, staging: Path, specs: list[tuple[int, RunSpec
         (tmp / "summary.md").write_text(summary_md)
         (tmp / "sweep.json").write_text(json.dumps(finite_or_none({
             **definition, "runs": len(specs), "resumed": len(done),
-            "seconds": round(seconds, 3)}), indent=2) + "\n")
+            "seconds": round(seconds, 3),
+            "workers": cluster.describe() if cluster else f"{_pool_size(jobs, todo)} processes"}),
+            indent=2) + "\n")
     return {"runs": len(specs), "points": len(points), "seconds": seconds,
             "resumed": len(done), "summary": summary_rows, "summary_md": summary_md}
+
+
+def _pool_size(jobs: int | None, todo: list[RunSpec]) -> int:
+    return min(jobs or available_cores(), max(len(todo), 1))
+
+
+def _record_failures(staging: Path, todo: list[RunSpec], exc: RunsFailed) -> None:
+    """``DIR.partial/failed.csv``: each failed run's key, command and error."""
+    rows = [{"key": s.key, "command": s.command(), "error": exc.failures[s.key]}
+            for s in todo if s.key in exc.failures]
+    write_atomically(staging / "failed.csv", to_csv(rows))
 
 
 def _grid_value(value: Any) -> str:

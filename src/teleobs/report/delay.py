@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from .._files import to_csv
+from ..batch.cluster import Cluster
 from ..batch.jobs import available_cores, fork_map
 from ..scenarios import load_scenario
 from ..simulation import Trajectory, simulate
@@ -149,19 +150,21 @@ def plan(quick: bool) -> dict[str, Any]:
 def study(out_dir: str | Path, jobs: int | None, seeds: int = 10,
           progress: Callable[[int, int, str], None] | None = None, *,
           delays: Sequence[float] = DELAYS_MS, losses: Sequence[float] = LOSSES_PCT,
-          methods: Sequence[str] = METHODS, duration: float | None = None
-          ) -> list[dict[str, Any]]:
+          methods: Sequence[str] = METHODS, duration: float | None = None,
+          cluster: Cluster | None = None) -> list[dict[str, Any]]:
     """Run the sweep (seeds ``0 … seeds−1`` per cell) in ``jobs`` forked workers (all cores
-    by default), write ``out_dir/runs.csv`` and ``out_dir/summary.csv``; returns the summary.
-    The runs themselves are in ``out_dir/runs.csv`` (`read_runs`)."""
+    by default; or on ``cluster``), write ``out_dir/runs.csv`` and ``out_dir/summary.csv``;
+    returns the summary. The runs themselves are in ``out_dir/runs.csv`` (`read_runs`)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tasks = [(d, p, m, s, duration) for d, p, m in cells(delays, losses, methods)
              for s in range(seeds)]
     jobs = min(jobs or available_cores(), max(len(tasks), 1))
-    # compile the engine (or load it from the cache) once here: forked workers inherit it
-    for m in methods:
-        run_cell_seed(0.0, 0.0, m, 0, 0.01)
+    ran_on = cluster.describe() if cluster else f"jobs = {jobs}"
+    if cluster is None:
+        # compile the engine (or load it from the cache) once here: forked workers inherit it
+        for m in methods:
+            run_cell_seed(0.0, 0.0, m, 0, 0.01)
     start = time.perf_counter()
     runs: list[dict[str, Any]] = []
 
@@ -171,12 +174,12 @@ def study(out_dir: str | Path, jobs: int | None, seeds: int = 10,
             progress(len(runs), len(tasks), f"{row['method']} {row['delay_ms']:g} ms "
                      f"{row['loss_pct']:g}% seed={row['seed']}")
 
-    fork_map(_run_task, tasks, jobs, take, chunksize=4)
+    fork_map(_run_task, tasks, jobs, take, chunksize=4, cluster=cluster)
     wall = time.perf_counter() - start
     summary = summarise(runs)
     (out / "runs.csv").write_text(to_csv([{k: r[k] for k in RUN_COLUMNS} for r in runs]))
     (out / "summary.csv").write_text(to_csv(summary))
-    (out / "wall_time.txt").write_text(f"{wall:.1f} s for {len(runs)} runs, jobs = {jobs}\n")
+    (out / "wall_time.txt").write_text(f"{wall:.1f} s for {len(runs)} runs, {ran_on}\n")
     return summary
 
 

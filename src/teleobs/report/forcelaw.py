@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from .._files import to_csv
+from ..batch.cluster import Cluster
 from ..batch.jobs import available_cores, fork_map
 from ..scenarios import load_scenario
 from ..simulation import Trajectory, simulate
@@ -209,18 +210,20 @@ def _true(v: Any) -> bool:
 
 def study(out_dir: str | Path, jobs: int | None, count: int = SETUPS, seed: int = 0,
           progress: Callable[[int, int, str], None] | None = None,
-          duration: float = DURATION) -> list[dict[str, Any]]:
+          duration: float = DURATION, cluster: Cluster | None = None) -> list[dict[str, Any]]:
     """Run the map (``count`` set-ups × `STARTS` × `LAWS` × unperturbed and perturbed) in
-    ``jobs`` forked workers, write ``out_dir/runs.csv``, ``summary.csv``; returns the
-    summary."""
+    ``jobs`` forked workers (or on ``cluster``), write ``out_dir/runs.csv``, ``summary.csv``;
+    returns the summary."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     drawn = setups(count, seed)
     tasks = [(s, start, law, p, tuning, duration) for s in drawn
              for tuning, start, law in _panels() for p in (False, True)]
     jobs = min(jobs or available_cores(), max(len(tasks), 1))
-    for law in LAWS:  # compile (or load) once here: forked workers inherit it
-        run_one(drawn[0], "paper", law, False, "paper", 0.01)
+    ran_on = cluster.describe() if cluster else f"jobs = {jobs}"
+    if cluster is None:
+        for law in LAWS:  # compile (or load) once here: forked workers inherit it
+            run_one(drawn[0], "paper", law, False, "paper", 0.01)
     t0 = time.perf_counter()
     runs: list[dict[str, Any]] = []
 
@@ -230,13 +233,13 @@ def study(out_dir: str | Path, jobs: int | None, count: int = SETUPS, seed: int 
             progress(len(runs), len(tasks), f"set-up {row['setup']} {row['start']} "
                      f"{row['law']}")
 
-    fork_map(_run_task, tasks, jobs, take, chunksize=4)
+    fork_map(_run_task, tasks, jobs, take, chunksize=4, cluster=cluster)
     wall = time.perf_counter() - t0
     summary = summarise(runs)
     (out / "runs.csv").write_text(to_csv([{k: r[k] for k in RUN_COLUMNS} for r in runs]))
     (out / "summary.csv").write_text(to_csv([{k: r[k] for k in SUMMARY_COLUMNS}
                                              for r in summary]))
-    (out / "wall_time.txt").write_text(f"{wall:.1f} s for {len(runs)} runs, jobs = {jobs}\n")
+    (out / "wall_time.txt").write_text(f"{wall:.1f} s for {len(runs)} runs, {ran_on}\n")
     return summary
 
 

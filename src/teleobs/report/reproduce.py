@@ -35,6 +35,7 @@ from typing import Any
 
 from .. import __version__
 from .._files import prepare_output, to_csv
+from ..batch.cluster import Cluster, check_address, connect
 from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
 from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
@@ -92,25 +93,32 @@ def _plan(seeds: int, duration: float) -> list[RunSpec]:
 
 def reproduce(out: str | Path, seeds: int = 10, jobs: int | None = None,
               duration: float = 10.0, force: bool = False, quiet: bool = False,
-              engine: str = "auto", command: str = "") -> dict[str, Any]:
-    """Run the study and write ``out`` in one move; returns the claims as dicts.
+              engine: str = "auto", command: str = "", cluster: str | None = None
+              ) -> dict[str, Any]:
+    """Run the study and write ``out`` in one move; returns the claims as dicts. The runs go
+    to ``jobs`` worker processes, or to a Dask cluster (``cluster``, `batch.cluster`); the
+    figures are drawn here.
 
-    The output location is checked, and its temporary directory made, before any run."""
+    The output location (and the cluster's address) is checked, and its temporary directory
+    made, before any run."""
     start = time.perf_counter()
+    if cluster is not None:
+        check_address(cluster, jobs)
     specs = plan(seeds, duration, engine)
-    with prepare_output(out, force, "reproduce", command) as output:
+    with prepare_output(out, force, "reproduce", command) as output, \
+            connect(cluster, jobs, quiet, warm=engine != "reference") as workers:
         progress = None if quiet else ProgressBar("reproduce")
-        results = run_all(specs, jobs, progress)
+        results = run_all(specs, jobs, progress, cluster=workers)
         seconds = time.perf_counter() - start
         with output.writing() as tmp:
-            extra = [_delay_study(tmp, seeds, duration, jobs, quiet),
-                     _forcelaw_study(tmp, duration, jobs, quiet)]
+            extra = [_delay_study(tmp, seeds, duration, jobs, quiet, workers),
+                     _forcelaw_study(tmp, duration, jobs, quiet, workers)]
             claims = _write(tmp, specs, results, seeds, duration, seconds, jobs, quiet, extra)
     return claims
 
 
 def _delay_study(d: Path, seeds: int, duration: float, jobs: int | None,
-                 quiet: bool) -> Section:
+                 quiet: bool, cluster: Cluster | None) -> Section:
     """Beyond the paper: the delay × loss × coupling sweep (`delay`) into ``d/delay``. A
     ``duration`` below the default 10 s is a quick reproduce: the reduced grid
     (`delay.plan`), at most 2 seeds, runs of ``duration``; else the full grid, ``seeds``
@@ -119,19 +127,22 @@ def _delay_study(d: Path, seeds: int, duration: float, jobs: int | None,
     n = min(seeds, 2 if quick else 10)
     start = time.perf_counter()
     summary = delay.study(d / "delay", jobs, n, None if quiet else ProgressBar("delay    "),
-                          **delay.plan(quick), duration=duration if quick else None)
+                          **delay.plan(quick), duration=duration if quick else None,
+                          cluster=cluster)
     seconds = time.perf_counter() - start
     delay.figures(d / "delay", summary, delay.read_runs(d / "delay"))
     return delay.section(d, d / "delay", summary, n, duration if quick else None, seconds)
 
 
-def _forcelaw_study(d: Path, duration: float, jobs: int | None, quiet: bool) -> Section:
+def _forcelaw_study(d: Path, duration: float, jobs: int | None, quiet: bool,
+                    cluster: Cluster | None) -> Section:
     """Beyond the paper: the force-law map (`forcelaw`) into ``d/forcelaw``; a ``duration``
     below the default 10 s is a quick reproduce (`forcelaw.QUICK_SETUPS` set-ups)."""
     count = forcelaw.QUICK_SETUPS if duration < 10.0 else forcelaw.SETUPS
     start = time.perf_counter()
     summary = forcelaw.study(d / "forcelaw", jobs, count,
-                             progress=None if quiet else ProgressBar("forcelaw "))
+                             progress=None if quiet else ProgressBar("forcelaw "),
+                             cluster=cluster)
     seconds = time.perf_counter() - start
     forcelaw.figure_map(d / "forcelaw", forcelaw.read_runs(d / "forcelaw"))
     return forcelaw.section(d, d / "forcelaw", summary, count, forcelaw.DURATION, seconds)

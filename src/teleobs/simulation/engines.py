@@ -393,7 +393,7 @@ class CompiledEngine:
                     progress(int(ctrl[1]) * pr.dt)
         except BaseException:
             ctrl[0] = 1  # the loop returns within STOP_EVERY samples
-            worker.join(0.5)  # not longer: a first compile cannot be stopped (a daemon thread)
+            worker.join(0.1)  # not longer: a first compile cannot be stopped (a daemon thread)
             raise
         error = outcome.get("error")
         covariance = _covariance(cov) if pr.vsource == EAOB else None
