@@ -38,8 +38,6 @@ from ._files import (
     silence_stdout,
     write_marker,
 )
-from .batch.cluster import ClusterError, ClusterLost
-from .batch.jobs import RunsFailed
 from .metrics import compute_metrics, finite_or_none
 from .observers import OBSERVERS
 from .report.rundir import RunDirError
@@ -542,11 +540,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     try:
         with guarded_stdout():
             return _command(args)
-    except (ScenarioError, OutputError, EngineError, RunDirError, ClusterError) as exc:
+    except (ScenarioError, OutputError, EngineError, RunDirError) as exc:
         return _fail(str(exc))
-    except (RunsFailed, ClusterLost) as exc:  # not the 2 of bad input
-        print(f"teleobs: error: {exc}", file=sys.stderr)
-        return 1
     except Interrupted as exc:
         print(f"teleobs: {exc}", file=sys.stderr)
         return 130
@@ -563,10 +558,30 @@ def _dispatch(args: argparse.Namespace) -> int:
         silence_stdout()
         return 1
     except Exception as exc:  # a bug, unless an interruption caused it (`_interrupted`)
+        code = _batch_error(exc)
+        if code is not None:
+            return code
         if not _interrupted(exc):
             raise
         print("teleobs: interrupted; nothing was written", file=sys.stderr)
         return 130
+
+
+def _batch_error(exc: Exception) -> int | None:
+    """The exit code of an error of many runs (a cluster's, runs that failed), else None.
+    Looked up only once a command has imported `teleobs.batch` (it costs scipy.stats, which
+    ``teleobs run`` does without)."""
+    if "teleobs.batch.cluster" not in sys.modules:
+        return None
+    from .batch.cluster import ClusterError, ClusterLost
+    from .batch.jobs import RunsFailed
+
+    if isinstance(exc, ClusterError):
+        return _fail(str(exc))
+    if isinstance(exc, RunsFailed | ClusterLost):  # not the 2 of bad input
+        print(f"teleobs: error: {exc}", file=sys.stderr)
+        return 1
+    return None
 
 
 def _command(args: argparse.Namespace) -> int:

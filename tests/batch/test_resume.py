@@ -257,3 +257,14 @@ def test_an_edit_that_changes_nothing_resumes(tmp_path, capsys, monkeypatch):
     capsys.readouterr()
     assert main([*args, "--out", str(out), "--resume"]) == 0
     assert "2 kept from the interrupted sweep" in capsys.readouterr().out
+
+
+def test_an_interruption_before_any_run_leaves_nothing(tmp_path, capsys, monkeypatch):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(SWEEP_MODULE, "run_all", interrupted)
+    assert main([*ARGS, "--out", str(tmp_path / "s")]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "teleobs: interrupted; nothing was written"]
+    assert list(tmp_path.iterdir()) == []

@@ -372,6 +372,9 @@ def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | No
                               "the sweep") from None
         except KeyboardInterrupt:
             kept = len(list((staging / "runs").glob("*.json")))
+            if kept == 0 and fresh_staging:  # nothing ran yet: nothing to resume
+                shutil.rmtree(staging, ignore_errors=True)
+                raise
             raise Interrupted(f"interrupted: {kept} of {len(specs)} runs kept in "
                               f"{str(staging)!r}; the same command with --resume finishes the "
                               "sweep") from None
