@@ -148,6 +148,15 @@ def valid_changes(draw):
         changes.pop("channel.drift_correction", None)
     if "limits.max_samples" in changes:  # must allow its 1001 samples
         changes["limits.max_samples"] = draw(st.integers(1001, 10**9))
+    # θ̂'s box must hold the initial θ̂ = theta_scale × robot.theta
+    scale = changes.get("model.theta_scale", 1.0)
+    theta = changes.get("robot.theta", (1.0, 2.0))
+    if "eaob.theta_min" in changes:
+        changes["eaob.theta_min"] = [draw(st.floats(1e-3, 1.0)) * scale * t for t in theta]
+    if "eaob.theta_max" in changes:
+        changes["eaob.theta_max"] = [draw(st.floats(1.0, 1e3)) * scale * t for t in theta]
+    if changes.keys() & {"eaob.theta_min", "eaob.theta_max"}:
+        changes["observer"] = "eaob"
     changes["duration"], changes["dt"] = 1.0, 1e-3
     return changes
 

@@ -76,6 +76,7 @@ def _eaob_call(sc: Any, sqrt: bool = False) -> Any:
     tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
     R_d, R_inv = R / sc.dt, np.linalg.inv(R)
     dt, sub = sc.dt, sc.eaob.substeps
+    hi = np.full(len(sc.robot.theta), np.inf)  # no bound on θ̂ (the paper's)
     if sqrt:
         obs: Any = build_observer(load_scenario(PRESET, {"eaob.form": "sqrt"}),
                                   build_model(sc), "slave")
@@ -83,14 +84,14 @@ def _eaob_call(sc: Any, sqrt: bool = False) -> Any:
 
         def call_sqrt() -> int:
             return eaob_step_sqrt_closed_form(geo, x, S, dt, tau, y, -1.0, 1, Q, B, Rh, R_d,
-                                              R_inv, CD_EKF, sub, np.inf)
+                                              R_inv, CD_EKF, sub, np.inf, -hi, hi)
 
         call_sqrt()
         return call_sqrt
 
     def call() -> int:
         return eaob_step_closed_form(geo, x, P, dt, tau, y, -1.0, 1, Q, R_d, R_inv, CD_EKF,
-                                     sub, np.inf)
+                                     sub, np.inf, -hi, hi)
 
     call()  # compile, or load from the cache
     return call

@@ -93,8 +93,10 @@ class EaobSettings:
     ``R`` (n, n); ``dt`` the sample period (s); ``substeps`` RK4 steps per sample; ``theta0``
     (p,) and ``f0`` (m,) the initial estimates of the parameters and the force; ``gate`` the
     largest normalised innovation squared a sample may have to be used (``inf``: no gate);
-    ``order`` the active state's ``S``: for ``S > 1`` ``Q``'s force block is the intensity of
-    the force's ``S``-th derivative and each derivative's prior is ``P0``'s force block
+    ``theta_min``, ``theta_max`` (p,) bounds of θ̂ (``None``: none, the paper's), kept by an
+    estimate projection at the end of each step (`ekf_kernels.project_box`); ``order`` the
+    active state's ``S``: for ``S > 1`` ``Q``'s force block is the intensity of the force's
+    ``S``-th derivative and each derivative's prior is ``P0``'s force block
     (`force_chain.expand`); ``form`` the covariance's (`FORMS`): ``"sqrt"`` carries its
     Cholesky factor ``S`` (``P = S Sᵀ``, kept positive definite by construction; needs a
     positive-definite ``P0``)."""
@@ -110,6 +112,8 @@ class EaobSettings:
     gate: float = math.inf
     order: int = 1
     form: str = "standard"
+    theta_min: Vector | None = None
+    theta_max: Vector | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -175,6 +179,8 @@ class ExtendedActiveObserver:
         check_shapes("EaobSettings", Q=(settings.Q, (base, base)), R=(settings.R, (n, n)),
                      P0=(settings.P0, (base, base)), theta0=(settings.theta0, (p,)),
                      f0=(settings.f0, (m,)))
+        #: the bounds of θ̂ the step keeps (∓inf: none)
+        self.theta_min, self.theta_max = self._bounds(settings, p)
         self.code = DISCRETISATIONS.index(settings.discretisation)
         self.R_inv = np.linalg.inv(settings.R)
         # the sampled measurement covariance: R read as an intensity unless "discrete"
@@ -191,6 +197,25 @@ class ExtendedActiveObserver:
         else:
             kernels = (eaob_step_closed_form, eaob_step)
         self._step = kernels[0] if self._closed_form else driver_for(kernels[1], model)
+
+    @staticmethod
+    def _bounds(settings: EaobSettings, p: int) -> tuple[Vector, Vector]:
+        """``(lo, hi)`` (p,) of θ̂, ∓inf where none; θ̂(0) must lie within them."""
+        out = []
+        for name, value, none in (("theta_min", settings.theta_min, -np.inf),
+                                  ("theta_max", settings.theta_max, np.inf)):
+            if value is None:
+                out.append(np.full(p, none))
+                continue
+            check_shapes("EaobSettings", **{name: (value, (p,))})
+            out.append(np.array(value, dtype=float))
+        lo, hi = out
+        theta0 = np.asarray(settings.theta0, dtype=float)
+        if np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > theta0) or np.any(
+                hi < theta0):
+            raise ValueError(f"EaobSettings: theta0 = {theta0} must lie within theta_min = "
+                             f"{lo} and theta_max = {hi}")
+        return lo, hi
 
     def _sqrt_factors(self) -> None:
         """The square-root form's constant factors: ``S0`` of ``P0``, ``R½`` of ``R_d`` (lower
@@ -215,7 +240,9 @@ class ExtendedActiveObserver:
             theta0=sc.model.theta_scale * np.array(sc.robot.theta, dtype=float),
             f0=np.array(cfg.f0, dtype=float), dt=sc.dt, discretisation=sc.eaob.discretisation,
             substeps=sc.eaob.substeps, gate=gate_threshold(sc.eaob.gate, model.nq),
-            order=sc.eaob.order, form=sc.eaob.form)
+            order=sc.eaob.order, form=sc.eaob.form,
+            theta_min=np.array(sc.eaob.theta_min, dtype=float) if sc.eaob.theta_min else None,
+            theta_max=np.array(sc.eaob.theta_max, dtype=float) if sc.eaob.theta_max else None)
         return cls(model, settings, force_sign)
 
     @staticmethod
@@ -278,7 +305,7 @@ class ExtendedActiveObserver:
         """Predict from ``state.t`` to ``meas.t`` under ``meas.tau``, then use ``meas.q``
         (`eaob_kernels.eaob_step`). A missing sample (any non-finite entry) or one whose
         normalised innovation squared exceeds ``settings.gate`` is not used: the step predicts
-        only."""
+        only. A θ̂ outside ``settings.theta_min``, ``theta_max`` is projected onto them."""
         st = self.settings
         x = np.array(state.x, dtype=float)  # new, contiguous: the driver works in place
         # the square-root form works on S (from P if the state has none), the standard on P
@@ -291,7 +318,8 @@ class ExtendedActiveObserver:
         y = np.ascontiguousarray(meas.q, dtype=float)
         args = (self.model.params, x, P, float(meas.t - state.t), tau, y, self.force_sign)
         noise = (self.Q, self.B, self.Rh) if self.sqrt else (self.Q,)
-        tail = (*noise, self.R_d, self.R_inv, self.code, int(st.substeps), float(st.gate))
+        tail = (*noise, self.R_d, self.R_inv, self.code, int(st.substeps), float(st.gate),
+                self.theta_min, self.theta_max)
         if self._closed_form:
             sample = self._step(*args, self.order, *tail)
         else:

@@ -26,6 +26,8 @@ from .ekf_kernels import (
     factor_product,
     joseph_correct,
     nis,
+    outside_box,
+    project_box,
     sqrt_commit,
     sqrt_innovation,
 )
@@ -41,12 +43,14 @@ def eaob_work(n, nx):
     # A's columns past θ (the force chain's derivatives) stay 0: the model writes only its own
     return (np.empty((4, nx)), np.empty((4, nx, nx)), np.empty(nx), np.empty((nx, nx)),
             np.empty(n), np.zeros((n, nx)), np.empty((nx, nx)), np.empty((nx, 2 * n)),
-            np.empty((n, n)), np.empty(n), np.zeros((nx, nx)))
+            np.empty((n, n)), np.empty(n), np.zeros((nx, nx)),
+            # `project_box`'s, sized for any p ≤ nx
+            np.empty(nx), np.empty((nx, nx)), np.empty(nx), np.empty(nx))
 
 
 @njit(inline="always")
 def eaob_step(model, x, P, dt, tau, y, sign, n, m, nx, order, Q, R_d, Rinv, disc, substeps,
-              gate, work):
+              gate, lo, hi, work):
     """One EAOB step in place on ``x`` (nx,), ``P`` (nx, nx): predict over ``dt`` under the
     torque ``tau`` held, then use the sample ``y`` (n,); returns `USED`, `MISSING` (a
     non-finite entry: predict only) or `REJECTED` (NIS above ``gate``: predict only).
@@ -54,9 +58,11 @@ def eaob_step(model, x, P, dt, tau, y, sign, n, m, nx, order, Q, R_d, Rinv, disc
     ``disc``: `CD_EKF` (RK4 on ``ẋ = f``, ``Ṗ = F P + P Fᵀ + Q``, then a Joseph update with
     ``R_d = R / Ts``), `KALMAN_BUCY` ((18) with ``y`` held; the gate uses ``R_d``) or `DISCRETE`
     (``P⁻ = Φ P Φᵀ + Q``, ``R_d = R``). ``Rinv`` = ``R⁻¹`` (Kalman–Bucy). ``n`` joints,
-    ``m`` force axes, ``nx`` states, ``order`` the force chain's ``S``; ``work``: `eaob_work`.
+    ``m`` force axes, ``nx`` states, ``order`` the force chain's ``S``; ``lo``, ``hi`` (p,)
+    the bounds of θ̂ (``∓inf``: none), kept by `project_box` at the end of the step;
+    ``work``: `eaob_work`.
     """
-    kx, kp, xs, Ps, a, A, AP, K, L, r, zero = work
+    kx, kp, xs, Ps, a, A, AP, K, L, r, zero, x0, Lf, rf, held = work
     nn = nx * nx
     kp2 = kp.reshape(4, nn)
     P1, Ps1 = P.reshape(nn), Ps.reshape(nn)
@@ -92,6 +98,10 @@ def eaob_step(model, x, P, dt, tau, y, sign, n, m, nx, order, Q, R_d, Rinv, disc
             sample = REJECTED
         if sample == USED:
             joseph_correct(x, P, y, R_d, K, L, AP, r, n, nx)
+    # θ̂ kept in its box (eaob.theta_min, theta_max) at the end of the step (Kalman–Bucy's
+    # stages absorb y inside the prediction: within a sample they may see θ̂ outside it)
+    if outside_box(x, lo, hi, 2 * n + m):
+        project_box(x, P, lo, hi, 2 * n + m, nx, x0, Lf, rf, held)
     return sample
 
 
@@ -100,27 +110,27 @@ _NX = 2 * NQ + N_TASK + N_THETA
 
 @njit
 def eaob_step_closed_form(geo, x, P, dt, tau, y, sign, order, Q, R_d, Rinv, disc, substeps,
-                          gate):
+                          gate, lo, hi):
     """`eaob_step` on the closed-form arm with its sizes as constants and its own scratch: the
     call a Python caller makes for the paper's arm (the readable observer, `teleobs bench`);
-    numba unboxes 14 arguments instead of 18 and a tuple of 11 arrays."""
+    numba unboxes 16 arguments instead of 20 and a tuple of 15 arrays."""
     # the paper's S = 1 with its size a constant (the loops' trip counts known: ~1.4× faster)
     if order == 1:
         return eaob_step(geo, x, P, dt, tau, y, sign, NQ, N_TASK, _NX, 1, Q, R_d, Rinv, disc,
-                         substeps, gate, eaob_work(NQ, _NX))
+                         substeps, gate, lo, hi, eaob_work(NQ, _NX))
     return eaob_step_chain(geo, x, P, dt, tau, y, sign, order, Q, R_d, Rinv, disc, substeps,
-                           gate, eaob_work(NQ, Q.shape[0]))
+                           gate, lo, hi, eaob_work(NQ, Q.shape[0]))
 
 
 @njit
 def eaob_step_chain(geo, x, P, dt, tau, y, sign, order, Q, R_d, Rinv, disc, substeps, gate,
-                    work):
+                    lo, hi, work):
     """`eaob_step` on the closed-form arm with a force chain (``order`` > 1), the state's size
     read from ``Q``: compiled once, not inlined (the compiled loop inlines only ``S = 1``,
     whose code is the one run at the paper's settings; a copy per order doubled its compile
     time)."""
     return eaob_step(geo, x, P, dt, tau, y, sign, NQ, N_TASK, Q.shape[0], order, Q, R_d, Rinv,
-                     disc, substeps, gate, work)
+                     disc, substeps, gate, lo, hi, work)
 
 
 # -- the square-root form (`eaob.form = "sqrt"`) ---------------------------------------------
@@ -132,19 +142,21 @@ def sqrt_work(n, nx):
     return (np.empty((4, nx)), np.empty((4, nx, nx)), np.empty(nx), np.empty((nx, nx)),
             np.empty(n), np.zeros((n, nx)), np.empty((nx, nx)), np.empty((nx, nx)),
             np.empty((nx, nx)), np.empty((n + nx, 2 * n)), np.empty((nx, 2 * nx)),
-            np.empty(2 * nx), np.empty((n, n)), np.empty(n), np.zeros((nx, nx)))
+            np.empty(2 * nx), np.empty((n, n)), np.empty(n), np.zeros((nx, nx)),
+            np.empty(nx), np.empty((nx, nx)), np.empty(nx), np.empty(nx))
 
 
 @njit(inline="always")
 def eaob_step_sqrt(model, x, S, dt, tau, y, sign, n, m, nx, order, Q, B, Rh, R_d, Rinv, disc,
-                   substeps, gate, work):
+                   substeps, gate, lo, hi, work):
     """`eaob_step` in square-root form: the lower-triangular factor ``S`` (``P = S Sᵀ``) is
     carried instead of ``P`` (in place, like ``x``), so that ``P`` stays symmetric positive
     definite whatever the round-off. The same filter, term for term: each RK4 stage takes
     `cov_derivative`'s ``Ṗ`` at ``P = S Sᵀ`` to ``Ṡ`` (`factor_derivative`); `DISCRETE` adds
     ``Q = B Bᵀ`` by triangularising ``[S | B]``; the update is the array algorithm
-    (`sqrt_innovation`, `sqrt_commit`) with ``R_d = R½ R½ᵀ`` (``Rh``). Gates as `eaob_step`."""
-    kx, kS, xs, Ss, a, A, AP, P, Pdot, pre, D, v, L, r, zero = work
+    (`sqrt_innovation`, `sqrt_commit`) with ``R_d = R½ R½ᵀ`` (``Rh``). Gates and bounds
+    (``lo``, ``hi``) as `eaob_step`."""
+    kx, kS, xs, Ss, a, A, AP, P, Pdot, pre, D, v, L, r, zero, x0, Lf, rf, held = work
     nn = nx * nx
     kS2 = kS.reshape(4, nn)
     S1, Ss1 = S.reshape(nn), Ss.reshape(nn)
@@ -181,20 +193,23 @@ def eaob_step_sqrt(model, x, S, dt, tau, y, sign, n, m, nx, order, Q, B, Rh, R_d
             sample = REJECTED
         else:
             sqrt_commit(x, S, pre, r, n, nx)
+    if outside_box(x, lo, hi, 2 * n + m):
+        factor_product(S, P, nx)
+        project_box(x, P, lo, hi, 2 * n + m, nx, x0, Lf, rf, held)
     return sample
 
 
 @njit
 def eaob_step_sqrt_closed_form(geo, x, S, dt, tau, y, sign, order, Q, B, Rh, R_d, Rinv, disc,
-                               substeps, gate):
+                               substeps, gate, lo, hi):
     """`eaob_step_sqrt` on the closed-form arm with its own scratch (the readable observer's
     call, `teleobs bench`'s); ``S = 1`` with its size a constant, as `eaob_step_closed_form`."""
     if order == 1:
         return eaob_step_sqrt(geo, x, S, dt, tau, y, sign, NQ, N_TASK, _NX, 1, Q, B, Rh, R_d,
-                              Rinv, disc, substeps, gate, sqrt_work(NQ, _NX))
+                              Rinv, disc, substeps, gate, lo, hi, sqrt_work(NQ, _NX))
     nx = Q.shape[0]
     return eaob_step_sqrt(geo, x, S, dt, tau, y, sign, NQ, N_TASK, nx, order, Q, B, Rh, R_d,
-                          Rinv, disc, substeps, gate, sqrt_work(NQ, nx))
+                          Rinv, disc, substeps, gate, lo, hi, sqrt_work(NQ, nx))
 
 
 __all__ = ["CD_EKF", "DISCRETE", "KALMAN_BUCY", "MISSING", "REJECTED", "USED", "eaob_step",

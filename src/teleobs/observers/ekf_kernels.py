@@ -286,6 +286,112 @@ def sqrt_commit(x, S, pre, r, n, nx):
             S[i, j] = pre[n + i, n + j]
 
 
+@njit(inline="always")
+def outside_box(x, lo, hi, i0):
+    """Whether a state ``x[i0 + j]`` is outside its bounds ``[lo[j], hi[j]]`` (``∓inf``:
+    none)."""
+    for j in range(lo.shape[0]):
+        if x[i0 + j] < lo[j] or x[i0 + j] > hi[j]:
+            return True
+    return False
+
+
+@njit
+def project_box(x, P, lo, hi, i0, nx, x0, L, r, held):
+    """Estimate projection onto the box ``lo[j] ≤ x[i0 + j] ≤ hi[j]`` (``j < p = len(lo)``), in
+    place on ``x`` (Simon & Chia 2002; Simon 2010, IET CTA 4(8), §2.4): the nearest point of
+    the box in the metric of ``P⁻¹``. With ``A`` the bounded states held on their bound
+    ``b_A``::
+
+        x = x0 + P[:, A] λ,   λ = P[A, A]⁻¹ (b_A − x0_A)
+
+    so that the states correlated with a bounded one (the force with θ) move with it, as a
+    measurement ``x_A = b_A`` would move them. ``A`` is found by an active-set loop: every
+    state out of its box is added, then a bound whose multiplier pushes the wrong way (``λ_j
+    < 0`` on a lower bound, ``> 0`` on an upper) is released, the worst first, until neither
+    happens (the KKT conditions of the quadratic program). ``P`` is not changed. When ``P[A,
+    A]`` is singular (a frozen state) the states of ``A`` are put on their bounds alone.
+    Returns ``|A|``. Work: ``x0`` (nx,), ``L`` (p, p) or larger, ``r`` (p,), ``held`` (p,):
+    0, or the bound (−1 lower, +1 upper) a state is held on. Not inlined (a copy in every
+    driver would cost compile time): it runs only when a bound is crossed."""
+    p = lo.shape[0]
+    for i in range(nx):
+        x0[i] = x[i]
+    for j in range(p):
+        held[j] = 0.0
+    k = 0
+    for _ in range(4 * p + 4):
+        grew = False
+        for j in range(p):
+            if held[j] == 0.0:
+                if x[i0 + j] < lo[j]:
+                    held[j] = -1.0
+                    grew = True
+                elif x[i0 + j] > hi[j]:
+                    held[j] = 1.0
+                    grew = True
+        if not grew and k > 0:
+            # release the bound whose multiplier is the most wrong (r holds λ, A in order)
+            worst = 0.0
+            wj = -1
+            c = 0
+            for j in range(p):
+                if held[j] != 0.0:
+                    wrong = held[j] * r[c]  # λ < 0 on a lower bound, > 0 on an upper
+                    if wrong > worst:
+                        worst = wrong
+                        wj = j
+                    c += 1
+            if wj < 0:
+                break
+            held[wj] = 0.0
+        elif not grew:
+            break
+        k = _held_step(x, x0, P, lo, hi, i0, nx, L, r, held)
+    # on the box whatever the loop did (its cap, round-off)
+    for j in range(p):
+        if held[j] != 0.0:
+            x[i0 + j] = lo[j] if held[j] < 0.0 else hi[j]
+        else:
+            x[i0 + j] = min(max(x[i0 + j], lo[j]), hi[j])
+    return k
+
+
+@njit(inline="always")
+def _held_step(x, x0, P, lo, hi, i0, nx, L, r, held):
+    """``x = x0 + P[:, A] λ`` with ``A`` the held states; ``r[:|A|]`` ← λ; returns ``|A|``."""
+    p = lo.shape[0]
+    k = 0
+    for j in range(p):
+        if held[j] != 0.0:
+            r[k] = (lo[j] if held[j] < 0.0 else hi[j]) - x0[i0 + j]
+            c = 0
+            for jj in range(p):
+                if held[jj] != 0.0:
+                    L[k, c] = P[i0 + j, i0 + jj]
+                    c += 1
+            k += 1
+    if k > 0 and cholesky(L, k):
+        cholesky_solve(L, r, k)
+        for i in range(nx):
+            acc = 0.0
+            c = 0
+            for j in range(p):
+                if held[j] != 0.0:
+                    acc += P[i, i0 + j] * r[c]
+                    c += 1
+            x[i] = x0[i] + acc
+    else:
+        for i in range(nx):
+            x[i] = x0[i]
+        for c in range(k):
+            r[c] = 0.0
+    for j in range(p):
+        if held[j] != 0.0:
+            x[i0 + j] = lo[j] if held[j] < 0.0 else hi[j]
+    return k
+
+
 __all__ = ["cov_derivative", "covariance_ok", "factor_add_noise", "factor_derivative",
-           "factor_product", "joseph_correct", "nis", "sqrt_commit", "sqrt_innovation",
-           "track_eigenvalues"]
+           "factor_product", "joseph_correct", "nis", "outside_box", "project_box",
+           "sqrt_commit", "sqrt_innovation", "track_eigenvalues"]

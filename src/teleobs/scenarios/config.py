@@ -242,6 +242,12 @@ class EaobConfig:
                        "intensity q of the S-th derivative (discrete: q = Q / dt, so that the "
                        "per-sample noise at S = 1 is Q) and P0's also each derivative's prior",
                        "int>0")
+    theta_min: Vec = param((), "as θ", "lower bounds of θ̂ on both sides, kept by an estimate "
+                           "projection at the end of each step (the force estimate moves with "
+                           "it); empty: none, the paper's (a θ̂ ≤ 0 then stops the run)",
+                           "theta", "p?")
+    theta_max: Vec = param((), "as θ", "upper bounds of θ̂ on both sides, kept as theta_min; "
+                           "empty: none, the paper's", "theta", "p?")
     master: EaobMasterConfig = section(EaobMasterConfig)
     slave: EaobSlaveConfig = section(EaobSlaveConfig)
 

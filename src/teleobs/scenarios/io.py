@@ -249,6 +249,8 @@ def _cross_check(sc: Scenario) -> None:
         _chain_check(sc)
     if sc.eaob.form == "sqrt":
         _definite_prior(sc, "eaob.form = 'sqrt' needs it positive definite")
+    if sc.eaob.theta_min or sc.eaob.theta_max:
+        _theta_box_check(sc)
     if sc.observer == "eaob-ukf":
         _ukf_check(sc)
         _definite_prior(sc, "observer 'eaob-ukf' needs it positive definite (its sigma points)")
@@ -261,6 +263,22 @@ def _cross_check(sc: Scenario) -> None:
         raise ScenarioError(f"sensor.outlier_probability = {sc.sensor.outlier_probability:g}: "
                             "outliers are measured in noise standard deviations; set "
                             "sensor.noise_variance > 0")
+
+
+def _theta_box_check(sc: Scenario) -> None:
+    """Bounds the initial θ̂ meets, on an observer that keeps them."""
+    theta0 = [sc.model.theta_scale * t for t in sc.robot.theta]
+    lo, hi = list(sc.eaob.theta_min), list(sc.eaob.theta_max)
+    key, value = ("eaob.theta_min", lo) if lo else ("eaob.theta_max", hi)
+    if lo and any(a > b for a, b in zip(lo, theta0, strict=True)):
+        raise ScenarioError(f"eaob.theta_min = {_show(lo)}: above the initial θ̂ "
+                            f"{_show(theta0)} (model.theta_scale × robot.theta)")
+    if hi and any(a < b for a, b in zip(hi, theta0, strict=True)):
+        raise ScenarioError(f"eaob.theta_max = {_show(hi)}: below the initial θ̂ "
+                            f"{_show(theta0)} (model.theta_scale × robot.theta)")
+    if sc.observer == "eaob-ukf":
+        raise ScenarioError(f"{key} = {_show(value)}: observer 'eaob-ukf' keeps no bounds (it "
+                            "estimates log θ where θ̂(0) > 0); use observer 'eaob'")
 
 
 def _chain_check(sc: Scenario) -> None:

@@ -71,7 +71,8 @@ OFFSETS = LAYOUT.offsets
 Params = namedtuple("Params", [
     "dt", "geo", "theta", "q0", "v0", "agent_kind", "agent",
     "plant_substeps", "sensor", "faulty", "observer", "disc", "obs_substeps", "theta0",
-    "eaob_order", "Q", "R_d", "R_inv", "P0", "f0", "gate", "K1", "K2", "sing_threshold", "damping",
+    "eaob_order", "Q", "R_d", "R_inv", "P0", "f0", "gate", "theta_min", "theta_max", "K1", "K2",
+    "sing_threshold", "damping",
     "L", "eso_order",
     "vsource", "mom_K", "mom_order", "mom_exact", "v_cutoff", "mom_theta", "mom_threshold",
     "mom_damping", "sta_alpha", "sta_lam", "sta_cutoff",
@@ -219,11 +220,13 @@ def run(rec, ctrl, n_steps, pr, draws, net, cov):
                 if pr.eaob_order == 1:
                     used[s] = eaob_step(geo, X[s], P[s], h_obs, tau[s], y[s], signs[s], n, m,
                                         NX1, 1, pr.Q[s], pr.R_d[s], pr.R_inv[s], pr.disc,
-                                        pr.obs_substeps, pr.gate, ework)
+                                        pr.obs_substeps, pr.gate, pr.theta_min,
+                                        pr.theta_max, ework)
                 else:
                     used[s] = eaob_step_chain(geo, X[s], P[s], h_obs, tau[s], y[s], signs[s],
                                               pr.eaob_order, pr.Q[s], pr.R_d[s], pr.R_inv[s],
-                                              pr.disc, pr.obs_substeps, pr.gate, ework)
+                                              pr.disc, pr.obs_substeps, pr.gate,
+                                              pr.theta_min, pr.theta_max, ework)
                 eq[s], ev[s] = X[s, :n], X[s, n:2 * n]
                 ef[s], eth[s] = X[s, 2 * n:2 * n + m], X[s, 2 * n + m:2 * n + m + p]
                 force_accel(geo, eq[s], ev[s], tau[s], ef[s], eth[s], signs[s], ea[s])

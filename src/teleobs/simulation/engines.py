@@ -256,6 +256,8 @@ class CompiledEngine:
         # the ESO's gains, room for the longest force chain (S = 2), and its order
         L, eso_order = np.zeros((2, 4 * n, n)), 1
         eaob_order = 1
+        theta_max = np.full(len(sc.robot.theta), np.inf)
+        theta_min = -theta_max
         # the other observer's fields: unused, of the same types (one compiled signature)
         zeros = (np.zeros((2, nx, nx)), np.zeros((2, n, n)), np.zeros((2, n)))
         if eaob:
@@ -264,6 +266,7 @@ class CompiledEngine:
             R_inv, P0 = np.stack([o.R_inv for o in obs]), np.stack([o.P0 for o in obs])
             f0, K1, K2 = np.stack([s.f0 for s in st]), zeros[1], zeros[1]
             theta0, disc, gate = st[0].theta0, obs[0].code, st[0].gate
+            theta_min, theta_max = obs[0].theta_min, obs[0].theta_max
             threshold = damping = 0.0
             eaob_order = obs[0].order
         elif code == DIFFERENCE:
@@ -308,7 +311,8 @@ class CompiledEngine:
             faulty=se.faulty, observer=OBSERVERS[sc.observer], disc=int(disc),
             obs_substeps=int(getattr(st[0], "substeps", 1)), theta0=np.array(theta0, dtype=float),
             eaob_order=int(eaob_order), Q=Q, R_d=R_d, R_inv=R_inv, P0=P0, f0=f0,
-            gate=float(gate), K1=K1, K2=K2,
+            gate=float(gate), theta_min=np.array(theta_min, dtype=float),
+            theta_max=np.array(theta_max, dtype=float), K1=K1, K2=K2,
             sing_threshold=float(threshold), damping=float(damping), L=L,
             eso_order=int(eso_order), vsource=int(code), mom_K=mom_K,
             mom_order=int(ms[0].order) if ms else 1,
