@@ -36,6 +36,10 @@ def test_overrides_move_q0_by_the_perturbation_only_when_asked():
     known = fl.overrides(s, "paper", "joint", False, "known-theta")
     assert known["eaob.slave.Q"][-2:] == [0.0, 0.0] and known["eaob.slave.P0"][-2:] == [0, 0]
     assert known["eaob.slave.Q"][4] == 5.0  # the force states as the preset's
+    boxed = fl.overrides(s, "paper", "task", False, "bounded")
+    assert boxed["eaob.theta_min"] == [0.25, 0.5] and boxed["eaob.theta_max"] == [4.0, 8.0]
+    assert boxed["eaob.slave.Q"][4:] == [5.0, 5.0, fl.SLAVE_Q_THETA, fl.SLAVE_Q_THETA]
+    assert "eaob.master.Q" not in boxed and "eaob.theta_min" not in plain
 
 
 def _traj(t, f_h, f_e, z_s, status="ok"):
@@ -94,14 +98,14 @@ def test_summarise_counts_shares_and_flips():
 def test_a_small_study_is_the_same_with_one_and_two_workers(tmp_path):
     one = fl.study(tmp_path / "a", 1, 2, duration=0.5)
     two = fl.study(tmp_path / "b", 2, 2, duration=0.5)
-    assert one == two and len(one) == 8
+    assert one == two and len(one) == 12
     key = lambda r: (r["tuning"], r["start"], r["law"], r["setup"], r["perturbed"])  # noqa: E731
     a = sorted(fl.read_runs(tmp_path / "a"), key=key)
     b = sorted(fl.read_runs(tmp_path / "b"), key=key)
     drop = ("seconds",)
     assert [{k: v for k, v in r.items() if k not in drop} for r in a] == \
         [{k: v for k, v in r.items() if k not in drop} for r in b]
-    assert len(a) == 2 * 16
+    assert len(a) == 2 * 24
     png = fl.figure_map(tmp_path / "a", a)
     assert png.is_file() and (tmp_path / "a" / "map.pdf").is_file()
     section = fl.section(tmp_path, tmp_path / "a", one, 2, 0.5, 1.0)

@@ -57,8 +57,8 @@ def test_every_output_is_written(out):
     for f in ("runs.csv", "summary.csv", "map.png", "map.pdf"):
         assert (law / f).is_file(), f
     runs = (law / "runs.csv").read_text().strip().splitlines()
-    assert len(runs) == 1 + 4 * 2 * 2 * 2 * 2
-    assert len((law / "summary.csv").read_text().strip().splitlines()) == 1 + 8
+    assert len(runs) == 1 + 4 * 2 * 2 * 3 * 2
+    assert len((law / "summary.csv").read_text().strip().splitlines()) == 1 + 12
 
 
 def test_existing_output_is_refused(out, capsys):

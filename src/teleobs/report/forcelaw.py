@@ -37,9 +37,15 @@ from .html import Section, figure, markdown_table
 
 PRESET = "paper/nominal"
 LAWS = ("joint", "task")
-#: the observers the map runs: the preset's EAOB, and the same EAOB told θ (its θ states'
-#: Q and P0 zero: an EKF of the true model), which separates the law from θ's adaptation
-TUNINGS = ("paper", "known-theta")
+#: the observers the map runs: the preset's EAOB; *bounded*, the same EAOB with θ̂ kept in
+#: `BOX` times θ, the preset's true θ and θ̂(0) (``eaob.theta_min``, ``theta_max``: the
+#: paper's assumption that M(q̂, θ̂) is positive definite, enforced, and a loose upper bound)
+#: and the slave's θ noise `SLAVE_Q_THETA` instead of the paper's 3; and the same EAOB told
+#: θ (its θ states' Q and P0 zero: an EKF of the true model), which separates the law from
+#: θ's adaptation
+TUNINGS = ("paper", "bounded", "known-theta")
+BOX = (0.25, 4.0)
+SLAVE_Q_THETA = 0.3
 #: start name -> (robot.q0, controller.master.q_ref)
 STARTS: dict[str, tuple[tuple[float, float], Any]] = {
     "paper": ((0.0, 0.0), ()), "bent": ((0.3, 1.2), "start")}
@@ -93,20 +99,31 @@ def setups(count: int, seed: int = 0, links: tuple[float, float] = LINKS
 
 
 def tuning_overrides(tuning: str) -> dict[str, Any]:
-    """The EAOB keys of a tuning (`TUNINGS`) on `PRESET`: none for ``paper``; for
-    ``known-theta`` the preset's Q and P0 diagonals with their θ entries zero."""
+    """The EAOB keys of a tuning (`TUNINGS`) on `PRESET`: none for ``paper``; for ``bounded``
+    ``eaob.theta_min``, ``theta_max`` = `BOX` × θ and the slave's Q with θ entries
+    `SLAVE_Q_THETA`; for ``known-theta`` the preset's Q and P0 diagonals with their θ entries
+    zero."""
     if tuning == "paper":
         return {}
     sc = load_scenario(PRESET)
     p = len(sc.robot.theta)
+    if tuning == "bounded":
+        q = _diagonal(sc.eaob.slave.Q)
+        return {"eaob.theta_min": [BOX[0] * t for t in sc.robot.theta],
+                "eaob.theta_max": [BOX[1] * t for t in sc.robot.theta],
+                "eaob.slave.Q": q[:-p] + [SLAVE_Q_THETA] * p}
     out: dict[str, Any] = {}
     for side in ("master", "slave"):
         cfg = getattr(sc.eaob, side)
         for key in ("Q", "P0"):
-            value = np.asarray(getattr(cfg, key), dtype=float)
-            diag = np.diag(value) if value.ndim == 2 else value
-            out[f"eaob.{side}.{key}"] = [float(v) for v in diag[:-p]] + [0.0] * p
+            out[f"eaob.{side}.{key}"] = _diagonal(getattr(cfg, key))[:-p] + [0.0] * p
     return out
+
+
+def _diagonal(value: Any) -> list[float]:
+    """A covariance key's diagonal (given as one, or as a matrix)."""
+    arr = np.asarray(value, dtype=float)
+    return [float(v) for v in (np.diag(arr) if arr.ndim == 2 else arr)]
 
 
 def overrides(setup: dict[str, Any], start: str, law: str, perturbed: bool,
@@ -306,7 +323,7 @@ def _paragraph(summary: Sequence[dict[str, Any]]) -> str:
         parts.append(
             f"{html.escape(r['law'])} law, {html.escape(r['start'])} start, "
             f"{html.escape(r['tuning'])} EAOB: {r['settled_inside']} of {r['inside']} set-ups "
-            f"at least 5 cm inside settle ({100 * r['share_inside']:.1f}%), "
+            f"at least 5 cm inside settle ({100 * r['share_inside']:.2f}%), "
             f"{r['settled_all']} of {r['setups']} overall; {r['flips']} flip under the 1e-9 "
             f"rad change ({r['flips_inside']} of those inside); median settling time "
             f"{r['settle_time_median']:.2f} s (max {r['settle_time_max']:.2f} s); "
@@ -322,8 +339,8 @@ def table_markdown(summary: Sequence[dict[str, Any]]) -> str:
             "|---|---|---|---|---|---|---|---|---|---|---|\n")
     rows = "".join(
         f"| {r['tuning']} | {r['start']} | {r['law']} | {r['setups']} | {r['inside']} "
-        f"| {r['settled_inside']} ({100 * r['share_inside']:.1f}%) | {r['settled_all']} "
-        f"({100 * r['share_all']:.1f}%) | {r['flips']} | {_s(r['settle_time_median'])} "
+        f"| {r['settled_inside']} ({100 * r['share_inside']:.2f}%) | {r['settled_all']} "
+        f"({100 * r['share_all']:.2f}%) | {r['flips']} | {_s(r['settle_time_median'])} "
         f"| {_s(r['settle_time_max'])} | {r['diverged']} |\n" for r in summary)
     return head + rows
 
@@ -339,8 +356,11 @@ def section(root: str | Path, out_dir: str | Path, summary: Sequence[dict[str, A
         f"the reachable disc; from the paper's start q = 0 (the master held about zero) and a "
         f"bent start q = (0.3, 1.2) (<code>controller.master.q_ref = \"start\"</code>), "
         f"{duration:g} s each, with both laws and again with q0 moved by 1e-9 rad; with the "
-        f"preset's EAOB (<i>paper</i>) and with the same EAOB told θ (<i>known-theta</i>: "
-        f"its θ states' Q and P0 zero), which separates the law from θ's adaptation; "
+        f"preset's EAOB (<i>paper</i>), with the same EAOB with θ̂ kept within "
+        f"{BOX[0]:g}–{BOX[1]:g} × θ (<code>eaob.theta_min</code>, <code>theta_max</code>) and "
+        f"the slave's θ noise {SLAVE_Q_THETA:g} instead of 3 (<i>bounded</i>), and with the "
+        f"same EAOB told θ (<i>known-theta</i>: its θ states' Q and P0 zero), which separates "
+        f"the law from θ's adaptation; "
         f"{seconds:.0f} s. {SETTLE_RULE}</p>" + _paragraph(summary)
         + markdown_table(table_markdown(summary), "forcelaw-table")
         + figure(Path(out_dir) / "map.png", Path(root), "Targets in the plane, coloured by "

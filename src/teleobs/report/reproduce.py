@@ -16,8 +16,8 @@ Runs (each a `RunSpec`, re-runnable alone with ``teleobs run``):
   ``duration``);
 - beyond the paper, the force law (`forcelaw`, into ``forcelaw/``): a robustness map of the
   master's two laws, `forcelaw.SETUPS` drawn set-ups (`forcelaw.QUICK_SETUPS` in a quick
-  reproduce) × two starts × both laws × two EAOB tunings (the preset's, and θ known) × q0 as
-  given and moved by 1e-9 rad, 20 s each.
+  reproduce) × two starts × both laws × three EAOB tunings (the preset's, θ̂ bounded, θ
+  known) × q0 as given and moved by 1e-9 rad, 20 s each.
 """
 
 from __future__ import annotations
