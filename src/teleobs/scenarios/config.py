@@ -169,7 +169,7 @@ class MasterGainsConfig:
                      "to a joint offset; task: task-space admittance, the end-effector reference "
                      "moved by the force error and followed by damped least squares "
                      "(controllers.master_task)", "choice", choices=tuple(MASTER_LAWS))
-    K_tc: float = param(0.02, "m/N", "law = task: proportional force gain (every task axis)",
+    K_tc: float = param(0.04, "m/N", "law = task: proportional force gain (every task axis)",
                         "nonneg")
     K_tic: float = param(0.3, "m/(N·s)", "law = task: integral force gain (every task axis)",
                          "nonneg")
