@@ -31,9 +31,10 @@ def _part(module: str) -> str:
     return module.split(".")[0]
 
 
-def _imports(path: Path) -> list[tuple[int, str]]:
-    """``(line, teleobs part)`` of every import of a teleobs module in ``path``."""
-    rel = path.relative_to(SRC).with_suffix("")
+def _imports(path: Path, root: Path = SRC) -> list[tuple[int, str]]:
+    """``(line, teleobs part)`` of every import of a teleobs module in ``path`` (a module of
+    the package at ``root``)."""
+    rel = path.relative_to(root).with_suffix("")
     package = list(rel.parts[:-1]) if rel.name != "__init__" else list(rel.parts[:-1])
     out = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
@@ -64,25 +65,33 @@ def test_every_module_has_a_layer():
     assert parts <= set(RANK), parts - set(RANK)
 
 
-@pytest.mark.parametrize("path", FILES, ids=[str(p.relative_to(SRC)) for p in FILES])
-def test_imports_go_down(path):
-    own = _part(str(path.relative_to(SRC).with_suffix("")).replace("/", "."))
-    for line, target in _imports(path):
+def _check(path: Path, root: Path = SRC) -> None:
+    own = _part(str(path.relative_to(root).with_suffix("")).replace("/", "."))
+    for line, target in _imports(path, root):
         if target in (own, "__init__"):
             continue
         assert own not in LEAVES or target in LEAVES, (
             f"{path.name}:{line}: the leaf {own} imports {target}")
         assert RANK[target] <= RANK[own], (
-            f"{path.relative_to(SRC)}:{line} imports {target} (layer {RANK[target]}) from "
+            f"{path.relative_to(root)}:{line} imports {target} (layer {RANK[target]}) from "
             f"{own} (layer {RANK[own]})")
 
 
+@pytest.mark.parametrize("path", FILES, ids=[str(p.relative_to(SRC)) for p in FILES])
+def test_imports_go_down(path):
+    _check(path)
+
+
 def test_the_check_sees_an_upward_import(tmp_path):
-    """An import of the simulation from a kernel would be caught."""
-    bad = SRC / "model" / "_probe_upward.py"
+    """An import of the simulation from a kernel would be caught. The probe lies in a copy of
+    the package's layout under ``tmp_path``, never in ``src/``: the numba cache is keyed on a
+    hash of the sources, and a file appearing there would empty it under a running test."""
+    root = tmp_path / "teleobs"
+    bad = root / "model" / "_probe_upward.py"
+    bad.parent.mkdir(parents=True)
     bad.write_text("from ..simulation import simulate\n", encoding="utf-8")
-    try:
-        with pytest.raises(AssertionError, match="imports simulation"):
-            test_imports_go_down(bad)
-    finally:
-        bad.unlink()
+    with pytest.raises(AssertionError, match="imports simulation"):
+        _check(bad, root)
+    # and a downward one passes
+    bad.write_text("from .._jit import njit\n", encoding="utf-8")
+    _check(bad, root)

@@ -17,9 +17,17 @@ import pytest
 import teleobs
 from teleobs.simulation import compiled, simulate
 
-TRIES = 20  # per situation and signal
+TRIES = 12  # per situation and signal
 # the first ~0.2 s are the Python interpreter's own start-up (site packages, before any teleobs
 # code runs), where a signal has its default effect; the tries start after it
+
+
+def _moments(seed, lo, hi):
+    """``TRIES`` moments in [lo, hi) s, one drawn at random in each of ``TRIES`` equal slices:
+    no gap wider than two slices (a sixth of the window), which 20 uniform draws leave on
+    average; so 12 tries cover the window as well."""
+    edges = np.linspace(lo, hi, TRIES + 1)
+    return np.random.default_rng(seed).uniform(edges[:-1], edges[1:])
 
 
 def _start(args, cwd, **kw):
@@ -114,7 +122,7 @@ def warm():
 
 @pytest.mark.slow
 def test_signals_inside_a_long_compiled_run(tmp_path, warm):
-    delays = np.random.default_rng(1).uniform(0.4, 3.0, TRIES)
+    delays = _moments(1, 0.4, 3.0)
     _check_tries(["run", "paper/nominal", "--set", "duration=2000", "--out", "out"], tmp_path,
                  delays, "run")
 
@@ -122,7 +130,7 @@ def test_signals_inside_a_long_compiled_run(tmp_path, warm):
 @pytest.mark.slow
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_signals_during_a_sweep(tmp_path, warm, jobs):
-    delays = np.random.default_rng(2).uniform(0.4, 3.0, TRIES)
+    delays = _moments(2, 0.4, 3.0)
     _check_tries(["sweep", "paper/nominal", "--seeds", "8", "--set", "duration=200", "--jobs",
                   jobs, "--out", "out"], tmp_path, delays, f"sweep{jobs}")
 
@@ -130,7 +138,7 @@ def test_signals_during_a_sweep(tmp_path, warm, jobs):
 @pytest.mark.slow
 def test_signals_while_the_pool_starts(tmp_path, warm):
     # the pool starts after the imports, the validation and a short warm-up run (~1 s)
-    delays = np.random.default_rng(3).uniform(0.5, 1.6, TRIES)
+    delays = _moments(3, 0.5, 1.6)
     _check_tries(["sweep", "paper/nominal", "--seeds", "4", "--set", "duration=200", "--jobs",
                   "2", "--out", "out"], tmp_path, delays, "pool")
 

@@ -70,7 +70,7 @@ def _eaob_call(sc: Any, sqrt: bool = False) -> Any:
     (``sqrt``: the square-root form's, on the factor of the same prior)."""
     e = sc.eaob.slave
     Q, R = as_matrix(e.Q), as_matrix(e.R)
-    geo = np.array([*sc.robot.link_lengths, *sc.robot.gravity], dtype=float)
+    geo = build_model(sc).params  # the observer's own (read-only) array: one signature
     x = np.array([0.6, 0.3, 0.1, -0.1, 1.9, 2.0, 1.2, 2.4])
     P = as_matrix(e.P0)
     tau, y = np.array([1.0, -0.5]), np.array([0.6001, 0.2999])
@@ -144,7 +144,7 @@ def bench_eso(calls: int, batches: int) -> float:
     sc = load_scenario(PRESET, {"observer": "eso"})
     obs: Any = build_observer(sc, build_model(sc), "slave")
     st = obs.settings
-    geo = np.array([*sc.robot.link_lengths, *sc.robot.gravity], dtype=float)
+    geo = build_model(sc).params
     z = np.array([0.6, 0.3, 0.1, -0.1, 1.2, 2.4])
     tau, y0, y = np.array([1.0, -0.5]), np.array([0.6, 0.3]), np.array([0.6001, 0.2999])
     L, theta = np.ascontiguousarray(st.L), np.ascontiguousarray(st.theta)
@@ -175,7 +175,7 @@ def bench_momentum(calls: int, batches: int) -> float:
     sc = load_scenario(PRESET, {"observer": "momentum"})
     obs: Any = build_observer(sc, build_model(sc), "slave")
     st = obs.settings
-    geo = np.array([*sc.robot.link_lengths, *sc.robot.gravity], dtype=float)
+    geo = build_model(sc).params
     r, pd = np.array([0.1, -0.1, 0.0, 0.0]), np.array([0.2, 0.1, 0.3, -0.2])
     qv, y = np.array([0.6, 0.3, 0.1, -0.1]), np.array([0.6001, 0.2999])
     acc, z = np.array([1e-3, -5e-4]), np.empty(6)
@@ -205,7 +205,7 @@ def bench_sta(calls: int, batches: int) -> float:
     sc = load_scenario(PRESET, {"observer": "sta"})
     obs: Any = build_observer(sc, build_model(sc), "slave")
     st = obs.settings
-    geo = np.array([*sc.robot.link_lengths, *sc.robot.gravity], dtype=float)
+    geo = build_model(sc).params
     x = np.array([0.6, 0.3, 0.1, -0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     tau, y0, y = np.array([1.0, -0.5]), np.array([0.6, 0.3]), np.array([0.6001, 0.2999])
     alpha, lam = np.ascontiguousarray(st.alpha), np.ascontiguousarray(st.lam)

@@ -271,6 +271,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     """Draw a run's figures (`report.runplot.FIGURES`) into ``--out`` in one move."""
     from .report.rundir import check_out_of_run, load_run
     from .report.runplot import plot_run
+    from .report.style import FORMATS
 
     traj = load_run(args.run_dir)
     out = args.out if args.out is not None else str(Path(args.run_dir) / "plots")
@@ -279,7 +280,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         with output.writing() as tmp:
             written = plot_run(traj, tmp)
     names = sorted({p.stem for p in written})
-    print(f"wrote {output.path}/{{{','.join(names)}}}.png and .pdf")
+    print(f"wrote {output.path}/{{{','.join(names)}}}." + " and .".join(FORMATS))
     return 0
 
 

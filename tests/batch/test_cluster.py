@@ -22,6 +22,8 @@ from teleobs.cli import main
 from teleobs.simulation import simulate
 
 TABLES = ("runs.csv", "summary.csv", "summary.md")
+# the slow tests share a module-scoped sweep: one worker takes the module
+pytestmark = pytest.mark.xdist_group("cluster")
 # a 3 × 2 grid × 5 seeds of the noisy preset (the seeds matter)
 GRID = ["paper/both", "--seeds", "5", "--set", "environment.stiffness=500",
         "--set", "environment.stiffness=1000", "--set", "environment.stiffness=2000",
@@ -297,15 +299,31 @@ class Scheduler:
             c.wait_for_workers(n, timeout=60)
 
     def close(self):
+        # SIGTERM, then SIGKILL after a shared 2 s: a worker whose scheduler goes first waits
+        # 10 s for it to come back, which tells a test nothing
         for p in self.procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
+        end = time.monotonic() + 2.0
         for p in self.procs:
             try:
-                p.wait(timeout=10)
+                p.wait(timeout=max(end - time.monotonic(), 0.01))
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+#: the sweep the scheduler tests interrupt: runs of about half a second
+LONG = [*GRID, "--set", "duration=30"]
+
+
+@pytest.fixture(scope="module")
+def long_pool_tables(tmp_path_factory, warm):
+    """`LONG` on the process pool: the tables a cluster sweep of it must give (two tests)."""
+    d = tmp_path_factory.mktemp("long-pool")
+    pool = _teleobs(["sweep", *LONG, "--jobs", "2", "--out", "pool"], d)
+    assert pool.returncode == 0, pool.stderr
+    return _tables(d / "pool")
 
 
 @pytest.fixture
@@ -336,10 +354,9 @@ def test_a_remote_scheduler_gives_the_tables_of_the_process_pool(tmp_path, sched
 
 
 @pytest.mark.slow
-def test_a_lost_scheduler_is_one_line_and_the_sweep_resumes_on_the_pool(tmp_path, scheduler):
-    args = [*GRID, "--set", "duration=30"]
-    pool = _teleobs(["sweep", *args, "--jobs", "2", "--out", "pool"], tmp_path)
-    assert pool.returncode == 0, pool.stderr
+def test_a_lost_scheduler_is_one_line_and_the_sweep_resumes_on_the_pool(tmp_path, scheduler,
+                                                                       long_pool_tables):
+    args = LONG
     proc, runs = _sweep_until([*args, "--cluster", scheduler.address], tmp_path, "dask",
                               4)
     os.kill(scheduler.procs[0].pid, signal.SIGKILL)
@@ -352,14 +369,13 @@ def test_a_lost_scheduler_is_one_line_and_the_sweep_resumes_on_the_pool(tmp_path
     assert "lost" in lines[1] and "--resume" in lines[1]
     resumed = _teleobs(["sweep", *args, "--jobs", "2", "--out", "dask", "--resume"], tmp_path)
     assert resumed.returncode == 0, resumed.stderr
-    assert _tables(tmp_path / "dask") == _tables(tmp_path / "pool")
+    assert _tables(tmp_path / "dask") == long_pool_tables
 
 
 @pytest.mark.slow
-def test_a_worker_killed_mid_sweep_has_its_runs_done_elsewhere(tmp_path, scheduler):
-    args = [*GRID, "--set", "duration=30"]  # runs of about half a second
-    pool = _teleobs(["sweep", *args, "--jobs", "2", "--out", "pool"], tmp_path)
-    assert pool.returncode == 0, pool.stderr
+def test_a_worker_killed_mid_sweep_has_its_runs_done_elsewhere(tmp_path, scheduler,
+                                                              long_pool_tables):
+    args = LONG
     proc, runs = _sweep_until([*args, "--cluster", scheduler.address], tmp_path, "dask",
                               6)
     assert len(list(runs.glob("*.json"))) < 30, "the sweep ended before the kill"
@@ -368,7 +384,7 @@ def test_a_worker_killed_mid_sweep_has_its_runs_done_elsewhere(tmp_path, schedul
     out, err = proc.communicate(timeout=600)
     assert victim.wait(timeout=10) == -signal.SIGKILL
     assert proc.returncode == 0, err
-    assert _tables(tmp_path / "dask") == _tables(tmp_path / "pool")
+    assert _tables(tmp_path / "dask") == long_pool_tables
 
 
 @pytest.mark.slow

@@ -376,7 +376,9 @@ def test_the_engines_are_bit_identical_under_tdpa():
     "intercontinental-none", "intercontinental-wave", "intercontinental-tdpa", "geo-none",
     "geo-wave", "geo-tdpa", "rs2009-max-tdpa")])
 def test_both_engines_agree_on_the_delay_presets(pid):
-    sc = load_scenario(pid)
+    # 3 s of each 12 s preset: many round trips of its delay, the contact, the energy books'
+    # first cycles (every method on three profiles: test_both_engines_agree_on_every_method)
+    sc = load_scenario(pid, {"duration": 3.0})
     fast, ref = simulate(sc, engine="fast"), simulate(sc, engine="reference")
     assert fast.status == ref.status and fast.n_steps == ref.n_steps
     for name in NAMES:

@@ -9,6 +9,7 @@ import pytest
 from teleobs.batch.stats import summarise
 from teleobs.cli import main
 from teleobs.compare import page, study
+from teleobs.report import style
 from teleobs.scenarios import load_scenario
 
 
@@ -138,14 +139,19 @@ def test_the_tables_do_not_depend_on_the_workers_and_hold_the_runs_numbers():
 
 
 @pytest.mark.slow
-def test_compare_writes_every_file_and_refuses_to_overwrite(tmp_path, capsys):
+def test_compare_writes_every_file_and_refuses_to_overwrite(tmp_path, capsys, monkeypatch):
     out = tmp_path / "cmp"
+    results = []  # what the study ran, for the --force below
+    real = study.run
+    monkeypatch.setattr(study, "run", lambda *a, **k: results.append(real(*a, **k)) or
+                        results[-1])
     assert main(["compare", "--quick", "--observers", "eso,momentum", "--out", str(out)]) == 0
+    assert len(results) == 1
     said = capsys.readouterr().out
     assert "eso       paper/noise    slave  factor" in said and "(matched)" in said
     assert "the EAOB was not among the observers" in said
     for name in ("compare.csv", "compare.md", "compare.html", "calibration.csv", "front.csv",
-                 "front.png", "front.pdf"):
+                 *(f"front.{ext}" for ext in style.FORMATS)):
         assert (out / name).stat().st_size > 0, name
     rows = list(csv.DictReader((out / "compare.csv").open()))
     assert len(rows) == (4 + 5) * 2 * 2
@@ -166,10 +172,15 @@ def test_compare_writes_every_file_and_refuses_to_overwrite(tmp_path, capsys):
     assert main(["compare", "--quick", "--observers", "eso", "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err
     assert (out / "compare.csv").read_bytes() == before
-    # --force replaces a compare's own output (and the same command gives the same tables)
+    # --force replaces a compare's own output: the same command again, its runs taken from
+    # the first (that they give the same tables is test_the_tables_do_not_depend_on_the_workers'
+    # check), its files written anew
+    monkeypatch.setattr(study, "run", lambda *args, **kwargs: results[0])
+    (out / "compare.md").write_text("stale")
     assert main(["compare", "--quick", "--observers", "eso,momentum", "--out", str(out),
                  "--force"]) == 0
     assert (out / "compare.csv").read_bytes() == before
+    assert (out / "compare.md").read_text() != "stale"
 
 
 @pytest.mark.parametrize("args, message", [

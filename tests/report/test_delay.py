@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from teleobs.report import delay
+from teleobs.report import delay, style
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,8 @@ def test_figures_and_section(small):
     d, summary = small
     pngs = delay.figures(d, summary, delay.read_runs(d))
     for p in pngs:
-        assert p.is_file() and p.with_suffix(".pdf").is_file() and p.stat().st_size > 1000
+        assert p.is_file() and p.stat().st_size > 1000
+        assert all(p.with_suffix(f".{ext}").is_file() for ext in style.FORMATS)
     sec = delay.section(d.parent, d, summary, 2, 1.5)
     assert sec.id == "delay" and sec.title == "Beyond the paper: delay"
     text = sec.content

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from teleobs.report import forcelaw as fl
+from teleobs.report import style
 
 
 def test_setups_are_seeded_inside_the_reach_and_consistent():
@@ -107,7 +108,8 @@ def test_a_small_study_is_the_same_with_one_and_two_workers(tmp_path):
         [{k: v for k, v in r.items() if k not in drop} for r in b]
     assert len(a) == 2 * 24
     png = fl.figure_map(tmp_path / "a", a)
-    assert png.is_file() and (tmp_path / "a" / "map.pdf").is_file()
+    assert png.is_file() and [p.suffix for p in (tmp_path / "a").glob("map.*")] == [
+        f".{ext}" for ext in style.FORMATS]
     section = fl.section(tmp_path, tmp_path / "a", one, 2, 0.5, 1.0)
     assert section.title == "Beyond the paper: the force law"
     assert "data:image/png;base64," in section.content

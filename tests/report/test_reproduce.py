@@ -11,22 +11,31 @@ from PIL import Image
 
 from teleobs.batch import RunSpec, run_all
 from teleobs.cli import main
+from teleobs.report import forcelaw, style
+
+# its module-scoped runs are costly: one worker takes the whole module
+pytestmark = pytest.mark.xdist_group("reproduce")
 
 
 @pytest.fixture(scope="module")
 def out(tmp_path_factory):
     d = tmp_path_factory.mktemp("rep") / "paper"
-    assert main(["reproduce", "--out", str(d), "--duration", "0.2", "--seeds", "2",
-                 "--jobs", "2"]) == 0
+    # the force-law map's quick grid at one set-up, not 4: its 20 s runs are most of the
+    # study's work, and its own tests check the map (tests/report/test_forcelaw.py)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(forcelaw, "QUICK_SETUPS", 1)
+        assert main(["reproduce", "--out", str(d), "--duration", "0.2", "--seeds", "2",
+                     "--jobs", "2"]) == 0
     return d
 
 
 def test_every_output_is_written(out):
     names = {p.name for p in out.iterdir()}
-    for n in range(2, 18):
-        assert f"fig{n:02d}.png" in names and f"fig{n:02d}.pdf" in names
-    for preset in ("nominal", "params", "noise", "both"):
-        assert f"compare_{preset}.png" in names and f"compare_{preset}.pdf" in names
+    for ext in style.FORMATS:
+        for n in range(2, 18):
+            assert f"fig{n:02d}.{ext}" in names
+        for preset in ("nominal", "params", "noise", "both"):
+            assert f"compare_{preset}.{ext}" in names
     for f in ("metrics.csv", "metrics.md", "claims.json", "claims.md", "discretisation.md",
               "report.html", "runs.json", "robots.md", "robot_panda_payload.png",
               "robot_ur5_contact.png"):
@@ -54,10 +63,10 @@ def test_every_output_is_written(out):
     assert "| 0.1 |" in study and "| 1 |" in study
     # the force-law map: the quick count of set-ups, every panel, both runs of each
     law = out / "forcelaw"
-    for f in ("runs.csv", "summary.csv", "map.png", "map.pdf"):
+    for f in ("runs.csv", "summary.csv", *(f"map.{ext}" for ext in style.FORMATS)):
         assert (law / f).is_file(), f
     runs = (law / "runs.csv").read_text().strip().splitlines()
-    assert len(runs) == 1 + 4 * 2 * 2 * 3 * 2
+    assert len(runs) == 1 + 1 * 3 * 2 * 2 * 2  # set-ups × tunings × starts × laws × perturbed
     assert len((law / "summary.csv").read_text().strip().splitlines()) == 1 + 12
 
 
@@ -76,7 +85,7 @@ def test_report_links_and_contents(out):
     # a table of contents whose every entry has its target
     assert '<nav class="toc">' in page and len(anchors) >= 10
     assert all(a in ids for a in anchors), set(anchors) - ids
-    # the PNG and PDF of every figure, beside the report
+    # every figure in every format written, beside the report
     assert files and all((out / f).is_file() for f in files), [f for f in files
                                                                if not (out / f).is_file()]
     # the paper's case order, then the robots

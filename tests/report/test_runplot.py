@@ -18,9 +18,13 @@ CASES = [(pid, obs) for pid in preset_ids() if not pid.startswith("delay/")
 
 
 def _check_outputs(out, traj):
+    """Every figure in every format of `style.FORMATS` (the tests' settings, or a user's in
+    the test marked `real_figures`), each PNG at `style.DPI` and drawn on."""
     for which in runplot.FIGURES:
         png, pdf = out / f"{which}.png", out / f"{which}.pdf"
-        assert pdf.read_bytes()[:5] == b"%PDF-"
+        assert pdf.exists() is ("pdf" in style.FORMATS)
+        if "pdf" in style.FORMATS:
+            assert pdf.read_bytes()[:5] == b"%PDF-"
         fig = runplot.run_figure(traj, which)
         w, h = fig.get_size_inches() * style.DPI
         for ax in fig.axes:  # every panel drawn has a curve of the run's data
@@ -41,8 +45,23 @@ def _check_outputs(out, traj):
 def test_every_figure_of_every_preset(tmp_path, pid, obs):
     traj = simulate(load_scenario(pid, {"observer": obs, "duration": 0.2}))
     written = runplot.plot_run(traj, tmp_path)
-    assert len(written) == 2 * len(runplot.FIGURES)
+    assert len(written) == len(style.FORMATS) * len(runplot.FIGURES)
     _check_outputs(tmp_path, traj)
+
+
+@pytest.mark.real_figures
+def test_a_figure_at_the_users_settings(tmp_path):
+    """What a user gets (the other tests write low-resolution PNGs only, `conftest.py`): a PNG
+    at 150 dpi and a PDF of each figure."""
+    assert style.FORMATS == ("png", "pdf") and style.DPI == 150
+    traj = simulate(load_scenario("paper/nominal", {"duration": 0.05}))
+    fig = runplot.run_figure(traj, "forces")
+    size = tuple(round(x) for x in fig.get_size_inches() * 150)
+    assert style.save(fig, tmp_path / "forces") == [tmp_path / "forces.png",
+                                                    tmp_path / "forces.pdf"]
+    assert (tmp_path / "forces.pdf").read_bytes()[:5] == b"%PDF-"
+    with Image.open(tmp_path / "forces.png") as image:
+        assert image.format == "PNG" and image.size == size
 
 
 def test_run_plot_then_plot_again(tmp_path, capsys):
@@ -50,6 +69,9 @@ def test_run_plot_then_plot_again(tmp_path, capsys):
     assert main(["run", "panda/payload", "--set", "duration=0.1", "--out", str(run),
                  "--plot"]) == 0
     assert "plots/" in capsys.readouterr().out
+    assert main(["plot", str(run), "--out", str(tmp_path / "p")]) == 0
+    said = capsys.readouterr().out.rstrip()  # "wrote …/{forces,…}.png and .pdf" for a user
+    assert said.endswith("}." + " and .".join(style.FORMATS)), said
     traj = Trajectory.load(run / "trajectory.npz")
     _check_outputs(run / "plots", traj)
     # a URDF robot's task axes by their names; Nicosia has no θ to draw

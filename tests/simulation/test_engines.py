@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shared_runs import preset_run
 
 from teleobs import load_scenario, simulate
 from teleobs.observers import DISCRETISATIONS, OBSERVERS
@@ -42,14 +43,30 @@ def worst_error(traj, reference: dict, every: int = 1) -> tuple[float, str]:
     return worst, which
 
 
+#: the golden runs the readable engine repeats (10 s each; it is held to the compiled one on
+#: every paper preset below): the paper preset with every feature on (noise, faults, θ
+#: adapting), and each URDF robot with one observer, the other on the other
+REFERENCE_GOLDEN = {"paper_both_eaob", "panda_payload_eaob", "ur5_contact_nicosia"}
+
+
 def _golden_cases():
     cases = []
     for path in sorted(GOLDEN.glob("*.npz")):
         robot = not path.name.startswith("paper_")
-        for engine in ("reference",) if robot else ("fast", "reference"):
-            marks = [pytest.mark.slow] if robot or engine == "reference" else []
+        engines = [] if robot else ["fast"]  # the compiled loop runs the paper's arm only
+        if path.stem in REFERENCE_GOLDEN:
+            engines.append("reference")
+        for engine in engines:
+            # the robots' runs are test_robots' too: on its worker, simulated once
+            marks = ([pytest.mark.slow] if engine == "reference" else []) + (
+                [pytest.mark.xdist_group("robots")] if robot else [])
             cases.append(pytest.param(path, engine, marks=marks, id=f"{path.stem}-{engine}"))
     return cases
+
+
+def test_the_readable_engines_golden_cases_exist():
+    """A misspelt name in `REFERENCE_GOLDEN` would drop its case without a word."""
+    assert REFERENCE_GOLDEN <= {p.stem for p in GOLDEN.glob("*.npz")}
 
 
 @pytest.mark.parametrize("path, engine", _golden_cases())
@@ -60,8 +77,11 @@ def test_golden_outputs_are_reproduced(path, engine):
         # signals added since (the channel's books) are not in the golden files
         golden = {name: data[name] for name in NAMES if name in data}
         meta = json.loads(str(data["meta"]))
-    sc = load_scenario(meta["preset"], {"observer": meta["observer"]})
-    traj = simulate(sc, engine=engine)
+    if path.name.startswith("paper_"):
+        traj = simulate(load_scenario(meta["preset"], {"observer": meta["observer"]}),
+                        engine=engine)
+    else:  # a URDF robot: the readable engine, the run test_robots checks too
+        traj = preset_run(meta["preset"], meta["observer"])
     assert traj.engine == engine
     assert (traj.status, traj.n_steps, traj.t_diverged) == (
         meta["status"], meta["n_steps"], meta["t_diverged"])

@@ -5,18 +5,26 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from shared_runs import preset_run
 
 from teleobs import load_scenario, simulate
 from teleobs.metrics import compute_metrics
 from teleobs.scenarios import ScenarioError
 from teleobs.simulation import SIGNALS
 
+# its module-scoped runs are costly, and shared with test_engines' robot golden cases: one
+# worker takes them all
+pytestmark = pytest.mark.xdist_group("robots")
+
 
 def _backend_pair(args):
     pid, observer = args
-    sc = load_scenario(pid, {"observer": observer})
+    # 2 s: the equivalence of the two models is there from the first sample (1e-6 over a
+    # transient, a contact and θ̂ adapting), and the readable Pinocchio loop is ~1 ms a sample
+    sc = load_scenario(pid, {"observer": observer, "duration": 2.0})
     closed = simulate(sc)  # compiled closed form (held to the reference at 1e-9)
-    pin = simulate(load_scenario(pid, {"observer": observer, "model.backend": "pinocchio"}))
+    pin = simulate(load_scenario(pid, {"observer": observer, "duration": 2.0,
+                                       "model.backend": "pinocchio"}))
     worst = max(np.abs(getattr(pin, n) - getattr(closed, n)).max(initial=0.0)
                 / (1.0 + np.abs(getattr(closed, n)).max(initial=0.0)) for n in SIGNALS)
     return closed.status, pin.status, closed.n_steps, pin.n_steps, worst
@@ -32,20 +40,14 @@ def test_paper_arm_through_pinocchio_gives_the_closed_form_trajectories():
             assert worst < 1e-6, (case, worst)
 
 
-def _robot_run(args):
-    pid, observer = args
-    tr = simulate(load_scenario(pid, {"observer": observer}))
-    return compute_metrics(tr)
-
-
 ROBOT_CASES = {"panda/payload": 1.5, "ur5/contact": 0.8}
 
 
 @pytest.fixture(scope="module")
 def robot_runs():
-    cases = [(pid, obs) for pid in ROBOT_CASES for obs in ("eaob", "nicosia")]
-    with ProcessPoolExecutor(2) as pool:
-        return dict(zip(cases, pool.map(_robot_run, cases), strict=True))
+    # the same runs as two of test_engines' golden cases: simulated once (`shared_runs`)
+    return {(pid, obs): compute_metrics(preset_run(pid, obs)) for pid in ROBOT_CASES
+            for obs in ("eaob", "nicosia")}
 
 
 @pytest.mark.slow

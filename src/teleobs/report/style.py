@@ -18,6 +18,9 @@ from ..scenarios.io import scenario_from_dict
 
 #: PNG resolution (dots per inch): at 150 dpi the 7-pt tick labels and hats stay legible
 DPI = 150
+#: what `save` writes of every figure: a PNG to look at, a PDF to print or typeset (the
+#: tests write PNGs only, at a low `DPI`, and check these settings in one test)
+FORMATS = ("png", "pdf")
 #: the true signal, in every figure
 TRUE = "0.15"
 #: the estimate of a side, when one figure shows one run (master, slave)
@@ -124,10 +127,13 @@ def plt() -> Any:
 
 
 def save(fig: Any, stem: Path) -> list[Path]:
-    """Write ``stem.png`` (at `DPI`) and ``stem.pdf``; close the figure."""
-    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-    fig.savefig(paths[0], dpi=DPI)
-    fig.savefig(paths[1])
+    """Write ``stem.png`` (at `DPI`) and ``stem.pdf`` (`FORMATS`); close the figure."""
+    paths = [stem.with_suffix(f".{ext}") for ext in FORMATS]
+    for path in paths:
+        if path.suffix == ".png":
+            fig.savefig(path, dpi=DPI)
+        else:
+            fig.savefig(path)
     plt().close(fig)
     return paths
 
@@ -141,5 +147,6 @@ def band(samples: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndar
             np.percentile(stack, 97.5, axis=0))
 
 
-__all__ = ["COLOURS", "DIVERGED", "DPI", "NAMES", "SIDE", "TRUE", "axis_names", "band", "calm",
-           "colour", "finish", "fit_ylim", "mark_divergence", "math", "name", "plt", "save"]
+__all__ = ["COLOURS", "DIVERGED", "DPI", "FORMATS", "NAMES", "SIDE", "TRUE", "axis_names",
+           "band", "calm", "colour", "finish", "fit_ylim", "mark_divergence", "math", "name",
+           "plt", "save"]

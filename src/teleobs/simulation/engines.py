@@ -302,7 +302,7 @@ class CompiledEngine:
         gs: Any = sy.controller_s
         lim = sc.limits
         pr = Params(
-            dt=float(sy.dt), geo=np.array(sy.model.params, dtype=float),
+            dt=float(sy.dt), geo=sy.model.params,
             theta=np.stack([p.theta for p in plants]), q0=sy.q0, v0=sy.v0,
             agent_kind=np.array([p.agent.kind for p in plants], dtype=np.int64), agent=agent,
             plant_substeps=int(plants[0].substeps),
