@@ -1,6 +1,8 @@
-"""Shared fixtures (a seeded generator, a few models), the figures' test settings, and the
-compiled kernels warmed once before the test workers start."""
+"""Shared fixtures (a seeded generator, a few models), the figures' test settings, the
+compiled kernels warmed once before the test workers start, the long tests handed out first,
+and a check that no test touched the package's sources."""
 
+import hashlib
 import os
 import subprocess
 import sys
@@ -10,13 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import teleobs
 from teleobs.model import Planar2R  # imports teleobs._jit: numba's cache is checked here, once
 from teleobs.report import style
 
 HERE = Path(__file__).parent
 #: what the tests write of a figure: one format at a low resolution (a PDF costs as much as a
-#: PNG, and the 150-dpi PNG 25% more than this); tests marked `real_figures` keep the settings
-TEST_FIGURES = {"DPI": 40, "FORMATS": ("png",)}
+#: PNG, the 150-dpi PNG 25% more than this, and the constrained layout 40% of the drawing);
+#: tests marked `real_figures` keep the settings
+TEST_FIGURES = {"DPI": 40, "FORMATS": ("png",), "LAYOUT": None}
 REAL_FIGURES = {name: getattr(style, name) for name in TEST_FIGURES}
 
 
@@ -50,6 +54,56 @@ def pytest_configure(config):
 
 def pytest_report_header(config):
     return getattr(config, "_teleobs_warm", None)
+
+
+#: the package's sources (the installed package's, editable or not): the numba cache is keyed
+#: on them (`teleobs._jit.refresh_cache`), so a test that wrote there would empty the cache under
+#: the other workers
+SRC = Path(teleobs.__file__).parent
+
+
+def _sources() -> str:
+    """A digest of every ``.py`` under `SRC`: names, sizes and contents."""
+    digest = hashlib.sha256()
+    for path in sorted(SRC.rglob("*.py")):
+        digest.update(f"{path.relative_to(SRC)} {path.stat().st_size}".encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session):
+    if not hasattr(session.config, "workerinput"):
+        session.config._teleobs_sources = _sources()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Fail the run if a ``.py`` of the package appeared, went or changed while it ran."""
+    before = getattr(session.config, "_teleobs_sources", None)
+    if before is not None and _sources() != before:
+        reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+        if reporter is not None:
+            reporter.write_line(f"teleobs: a .py file under {SRC} appeared, went or changed "
+                                "during the run (the numba cache is keyed on them)", red=True)
+        if session.exitstatus == pytest.ExitCode.OK:  # an interruption stays one
+            session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+def _long(item) -> bool:
+    """A test of tens of seconds: marked `slow`, or in a module that one worker takes whole
+    (`xdist_group`: the module shares a costly fixture)."""
+    return any(item.get_closest_marker(name) is not None for name in ("slow", "xdist_group"))
+
+
+def pytest_collection_modifyitems(config, items):
+    """The modules with a long test first, so that the workers do not end on one long test
+    while the other waits; a module stays together (its module-scoped fixtures are made once),
+    and the sort is stable (the order is otherwise the collection's, or pytest-randomly's)."""
+    def module(item) -> str:
+        return getattr(getattr(item, "module", None), "__name__", "")
+
+    long_modules = {module(item) for item in items if _long(item)}
+    items.sort(key=lambda item: module(item) not in long_modules)
 
 
 @pytest.fixture(scope="session", autouse=True)

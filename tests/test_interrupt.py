@@ -6,6 +6,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from teleobs.batch.sweep import partial_dir
 from teleobs.cli import main
 
@@ -41,6 +43,7 @@ def test_sigterm_during_a_run_leaves_nothing(tmp_path):
     assert not out.exists() and _leftovers(tmp_path, "run") == []
 
 
+@pytest.mark.slow
 def test_sigterm_during_reproduce_leaves_nothing(tmp_path):
     out = tmp_path / "rep"
     proc = _start(["reproduce", "--out", str(out), "--seeds", "2", "--duration", "2",

@@ -288,6 +288,12 @@ def test_the_quantiser_of_both_engines_agrees_on_a_tiny_step(warm):
     assert a.status == b.status and a.t.shape == b.t.shape
     np.testing.assert_allclose(a.y_s, b.y_s, rtol=0, atol=1e-12)
     np.testing.assert_allclose(a.f_e_hat, b.f_e_hat, rtol=0, atol=1e-8)
+    # and both right: a step of 1e-20 rad leaves a noise-free sample as it is (both engines
+    # call one quantiser, so their agreement alone cannot see it go wrong)
+    for run in (a, b):
+        assert run.status != "diverged"
+        np.testing.assert_allclose(run.y_s, run.q_s, rtol=1e-12, atol=1e-20)
+        np.testing.assert_allclose(run.y_m, run.q_m, rtol=1e-12, atol=1e-20)
 
 
 def test_an_interruption_python_wraps_at_import_still_exits_130():

@@ -1,10 +1,10 @@
 """Compile teleobs's kernels into numba's on-disk cache before the test workers start
 (not collected: no ``test_`` prefix; `conftest.py` runs it, one process a group, side by side).
 
-On a fresh clone every kernel compiles once, about 5 minutes of one core in all: the
-compiled loop alone is half of it. Without this, the first test of each worker that needs a
-kernel compiles it, and the two workers compile the same kernels at the same time. The groups
-are of about the same cost, so that both cores finish together.
+On a fresh clone every kernel compiles once, about 3.5 minutes of one core in all, half of it
+the compiled loop. Without this, the first test of each worker that needs a kernel compiles
+it, and the two workers compile the same kernels at the same time. The groups are of about
+the same cost (measured: 96 s and 105 s side by side), so that both cores finish together.
 
     python tests/warm_cache.py loop       # the compiled loop (`simulation.compiled.run`)
     python tests/warm_cache.py steps      # the readable engine's kernels, every observer

@@ -19,7 +19,8 @@ MUTANTS = [
         "file": "src/teleobs/plant/sensors.py",
         "old": "            yi = resolution * np.floor(yi / resolution + 0.5)",
         "new": "            yi = resolution * math.floor(yi / resolution + 0.5)",
-        "tests": ("tests/test_signals.py::test_the_quantiser_of_both_engines_agrees_on_a_tiny_step",),
+        "tests": ("tests/test_signals.py::"
+                  "test_the_quantiser_of_both_engines_agrees_on_a_tiny_step",),
         "origin": "never lose (issue 11)",
     },
     # tests chosen that are refused again later by --force's marker check, so that the mutant
@@ -59,7 +60,8 @@ MUTANTS = [
         "id": "pool-no-initializer",
         "what": "the pool's workers started without their initializer",
         "file": "src/teleobs/batch/jobs.py",
-        "old": "            pool = context.Pool(jobs, initializer=_start_worker, initargs=(reached,))",
+        "old": ("            pool = context.Pool(jobs, initializer=_start_worker, "
+                "initargs=(reached,))"),
         "new": "            pool = context.Pool(jobs)",
         "tests": ("tests/test_signals.py::test_workers_end_with_a_killed_parent",),
         "origin": "never lose (issue 11)",
@@ -261,12 +263,19 @@ MUTANTS = [
     # reports failed runs, not a lost scheduler
     {
         "id": "cancelled-not-lost",
-        "what": "a cancelled task not treated as lost",
+        "what": "a cancelled task recorded as that run's failure, not as a lost cluster",
         "file": "src/teleobs/batch/cluster.py",
-        "old": "                if f.status not in (\"finished\", \"error\"):  # cancelled: by the scheduler",
-        "new": "                if f.status not in (\"finished\", \"error\", \"cancelled\"):",
+        "old": ("                if f.status not in (\"finished\", \"error\"):  "
+                "# cancelled: by the scheduler\n"
+                "                    raise self._lost(None)\n"),
+        "new": ("                if f.status not in (\"finished\", \"error\"):  "
+                "# cancelled: by the scheduler\n"
+                "                    yield pending.pop(f.key), None, \"cancelled\"\n"
+                "                    continue\n"),
         "tests": ("tests/batch/test_cluster.py::"
-                  "test_a_lost_scheduler_is_one_line_and_the_sweep_resumes_on_the_pool",),
+                  "test_a_task_the_scheduler_cancelled_is_a_lost_cluster",
+                  "tests/batch/test_cluster.py::"
+                  "test_a_lost_scheduler_is_one_line_and_the_sweep_resumes_on_the_pool"),
         "origin": "cluster (issue 17)",
     },
     {

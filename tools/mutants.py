@@ -9,8 +9,9 @@ lane let it live. A mutant is killed when a test fails; it lives when they all p
 
 First the named tests run once on an unchanged copy: a mutant counts as killed only by a test
 that passes there. The report is a table (Markdown) on stdout, and ``--json PATH`` writes it.
-A mutant whose ``old`` text is no longer in its file (the code moved) is reported as stale, not
-as killed; the exit status is 1 if any mutant lives or is stale.
+A mutant whose ``old`` text is no longer in its file (the code moved) is reported as stale, and
+one none of whose named tests passes on the unchanged copy as untested, not as killed; the exit
+status is 1 if any mutant lives, is stale or untested.
 
 Each copy carries the checkout's numba cache; a mutant of a module the kernels depend on
 empties it (`teleobs._jit.refresh_cache`) and the kernels its tests use compile again (up to
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -70,9 +72,20 @@ def _pytest(root: Path, tests: tuple[str, ...], marker: str, tag: str) -> tuple[
     xml = root / f"junit-{tag}.xml"
     env = {**os.environ, "PYTHONPATH": str(root / "src"), "CI": "1"}
     cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-n", "0",
-           "-m", marker, f"--junitxml={xml}", *tests]
-    subprocess.run(cmd, cwd=root, env=env, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL, timeout=3600)
+           "-m", marker, f"--junitxml={xml}"]
+    done = subprocess.run([*cmd, *tests], cwd=root, env=env, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True, timeout=3600)
+    # a named test that is not there stops pytest before it runs any: run the others
+    said = re.findall(r"ERROR: (?:file or directory )?not found: (.+)", done.stdout)
+    missing = {os.path.relpath(t.strip(), root) if os.path.isabs(t.strip()) else t.strip()
+               for t in said}
+    if missing:
+        print(f"{tag}: not found, left out: {', '.join(sorted(missing))}", file=sys.stderr)
+        rest = [t for t in tests if t not in missing]
+        xml.unlink(missing_ok=True)
+        if rest:  # (with none named, pytest would run the whole lane)
+            subprocess.run([*cmd, *rest], cwd=root, env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL, timeout=3600)
     failed, passed = set(), set()
     if not xml.exists():
         return {"(pytest did not run)"}, passed
@@ -85,9 +98,25 @@ def _pytest(root: Path, tests: tuple[str, ...], marker: str, tag: str) -> tuple[
     return failed, passed
 
 
+def _named(test: str, node: str) -> bool:
+    """Whether the junit node ``node`` (``tests.a.test_b::test_c[x]``) is one that the named
+    test ``test`` (a pytest path or node id: ``tests/a/test_b.py::test_c``) runs."""
+    path, _, rest = test.partition("::")
+    module = (path[:-3] if path.endswith(".py") else path).rstrip("/").replace("/", ".")
+    if not rest:
+        return node.startswith(module + "::") or node.startswith(module + ".")
+    want = f"{module}::{rest}"
+    return node == want or node.startswith(want + "[")
+
+
 def run_one(repo: Path, m: Mutant, baseline: set[str]) -> dict:
-    """Apply ``m`` on a fresh copy of ``repo``; its killers, fast lane first."""
+    """Apply ``m`` on a fresh copy of ``repo``; its killers, fast lane first. A mutant none of
+    whose named tests passes unchanged is "untested" (a test renamed or gone), not killed."""
     start = time.perf_counter()
+    if not any(_named(t, node) for t in m.tests for node in baseline):
+        return {"id": m.id, "what": m.what, "result": "untested",
+                "detail": "none of its named tests passes unchanged", "killers": [],
+                "lane": "", "seconds": 0.0}
     with tempfile.TemporaryDirectory(prefix=f"mutant-{m.id}-") as tmp:
         root = _copy(repo, Path(tmp))
         path = root / m.file
@@ -101,7 +130,7 @@ def run_one(repo: Path, m: Mutant, baseline: set[str]) -> dict:
         lane = ""
         for lane, marker in (("fast", "not slow"), ("slow", "slow")):
             failed, _ = _pytest(root, m.tests, marker, lane)
-            killers = failed & baseline if baseline else failed
+            killers = failed & baseline
             if killers:
                 break
     return {"id": m.id, "what": m.what, "result": "killed" if killers else "lives",
@@ -146,6 +175,10 @@ def main(argv: list[str] | None = None) -> int:
     baseline = baseline_of(repo, chosen)
     print(f"baseline: {len(baseline)} named tests pass unchanged "
           f"({time.perf_counter() - start:.0f} s)", file=sys.stderr)
+    if not baseline:  # pytest did not run them (a named test that does not exist, say)
+        print("mutants: no named test passes on the unchanged copy: nothing can be judged",
+              file=sys.stderr)
+        return 2
     with ThreadPoolExecutor(args.jobs) as pool:
         futures = [pool.submit(run_one, repo, m, baseline) for m in chosen]
         results = []

@@ -32,7 +32,8 @@ except Exception as exc:  # ImportError, or an install that cannot load its LLVM
 def refresh_cache(root: Path = Path(__file__).parent) -> bool:
     """Empty numba's on-disk cache of teleobs when any of teleobs's sources changed since it was
     written: numba checks only the file of a cached function itself, not the kernels it calls
-    (which the compiled loop inlines), so an edited kernel would otherwise run in its old form.
+    (which the compiled loop inlines or calls), so an edited kernel would otherwise run in its
+    old form.
     The modules downstream of the simulation (`DOWNSTREAM`) do not count.
     Only the default cache beside the modules is handled (not one under NUMBA_CACHE_DIR).
     Returns whether the cache was emptied."""
@@ -74,7 +75,17 @@ if _numba is not None:
 
 
 def njit(fn: Callable | None = None, **options: Any) -> Any:
-    """``numba.njit(cache=True, **options)``; the function itself without numba."""
+    """``numba.njit(cache=True, **options)``; the function itself without numba.
+
+    ``inline="always"`` is for small kernels and the small drivers of the paper's sample (the
+    plant, the master's and the slave's laws, the sensor): numba's inliner copies the callee's
+    whole IR, its own inlined kernels included, at every call site, at a cost that grows with
+    the square of its size (the EAOB's step inlined into the compiled loop cost about 40 s of
+    compile). A large driver (an observer's step, the task-space law) is compiled on its own
+    and called; a caller that passes a global constant (``NQ``) gets a specialisation for that
+    value (numba types it as a literal), so the sizes stay constants in the callee and LLVM
+    unrolls its loops. A call costs some tenths of a µs (numba counts a reference to every
+    array argument): the EAOB's step is called twice a sample."""
     def wrap(f: Callable) -> Any:
         if _numba is None:
             return f

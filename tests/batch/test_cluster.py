@@ -217,6 +217,85 @@ def test_keys_differ_between_connections_and_tasks(in_process):
     assert in_process.key("run", label) != in_process.key("run", label + "0")
 
 
+class _Future:
+    """A stand-in for a Dask future: its key, status and result."""
+
+    def __init__(self, key, status, result=None):
+        self.key, self.status, self._result = key, status, result
+
+    def result(self):
+        if self.status != "finished":
+            raise RuntimeError(f"no result: {self.status}")
+        return self._result
+
+    def exception(self):
+        if self.status == "cancelled":  # as Dask's: a cancelled future has no exception
+            raise RuntimeError("cancelled")
+        return ValueError("bad run")
+
+    def release(self):
+        pass
+
+
+class _Client:
+    """A stand-in client whose futures finish in ``order`` (one batch each), with the
+    statuses of ``statuses``."""
+
+    loop = None
+
+    def __init__(self, statuses):
+        self.statuses, self.cancelled = statuses, []
+
+    def submit(self, call, fn, task, ident, key, retries):
+        return _Future(key, self.statuses[task], result=fn(task))
+
+    def cancel(self, futures):
+        self.cancelled.extend(f.key for f in futures)
+
+
+class _AsCompleted:
+    def __init__(self, futures, loop=None):
+        self.batches = [[f] for f in futures]
+
+    def next_batch(self, block=False):
+        # none left: the code under test waits for a future it has already been given
+        if not self.batches:
+            raise RuntimeError("as_completed has nothing more")
+        return self.batches.pop(0)
+
+
+@pytest.mark.parametrize("where", [0, 2])
+def test_a_task_the_scheduler_cancelled_is_a_lost_cluster(monkeypatch, where):
+    """A future the scheduler cancelled (it lost the tasks) ends the study as `ClusterLost`,
+    not as that run's failure; the tasks before it were given, the rest are cancelled."""
+    pytest.importorskip("distributed")  # `map` submits `_dask_worker.call`
+    statuses = ["finished"] * 4
+    statuses[where] = "cancelled"
+    monkeypatch.setattr(cl, "distributed_module",
+                        lambda: type("distributed", (), {"as_completed": _AsCompleted}))
+    client = _Client(statuses)
+    cluster = cl.Cluster("tcp://10.0.0.5:8786", client)
+    got = []
+    with pytest.raises(cl.ClusterLost, match=r"tcp://10.0.0.5:8786.*lost the scheduler or its "
+                                             r"tasks \(cancelled\)"):
+        with cluster.map(lambda i: i * 10, [0, 1, 2, 3], ["a", "b", "c", "d"]) as results:
+            for item in results:
+                got.append(item)
+    assert got == [(i, i * 10, None) for i in range(where)]
+    assert len(client.cancelled) == 4 - where  # what had not arrived is cancelled
+
+
+def test_a_task_that_raised_on_a_cluster_is_its_runs_error(monkeypatch):
+    """The stand-ins' control: a future in error is that task's one-line error, the others
+    are given."""
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(cl, "distributed_module",
+                        lambda: type("distributed", (), {"as_completed": _AsCompleted}))
+    cluster = cl.Cluster("local", _Client(["finished", "error", "finished"]))
+    with cluster.map(lambda i: i + 1, [0, 1, 2], ["a", "b", "c"]) as results:
+        assert list(results) == [(0, 1, None), (1, None, "ValueError: bad run"), (2, 3, None)]
+
+
 def test_a_worker_with_another_environment_refuses_the_task():
     pytest.importorskip("distributed")
     from teleobs.batch import _dask_worker

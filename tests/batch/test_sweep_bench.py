@@ -4,6 +4,7 @@ import csv
 import json
 
 import numpy as np
+import pytest
 
 from teleobs.bench import run as bench_run
 from teleobs.cli import main
@@ -53,6 +54,7 @@ def test_sweep_bad_grid_value_is_rejected_before_any_run(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_bench_reports_every_figure_by_name():
     results = bench_run(quick=True)
     names = ["eaob_step_us", "filterpy_ekf_step_us", "eaob_vs_filterpy", "closed_loop_step_us",

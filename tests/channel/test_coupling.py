@@ -157,10 +157,11 @@ def _net_run(link: Link, steps: int, velocity, seed: int = 0, drift: float = 0.0
     return _wave_run(Net("forward"), Net("backward"), steps, velocity, drift=drift)
 
 
-@pytest.mark.parametrize("link", [Link(delay=0.05, loss=0.05, missing="zero"),
-                                  Link(delay=0.05, jitter=0.01, loss=0.05, missing="zero"),
-                                  Link(delay=0.05, jitter=0.01, order="allow", missing="zero")],
-                         ids=["5% loss", "5% loss, jitter", "reordering"])
+@pytest.mark.parametrize("link", [
+    Link(delay=0.05, loss=0.05, missing="zero"),
+    pytest.param(Link(delay=0.05, jitter=0.01, loss=0.05, missing="zero"), marks=pytest.mark.slow),
+    pytest.param(Link(delay=0.05, jitter=0.01, order="allow", missing="zero"),
+                 marks=pytest.mark.slow)], ids=["5% loss", "5% loss, jitter", "reordering"])
 def test_zero_fill_keeps_the_wave_channel_passive(link):
     e_ch, e_flight, _ = _net_run(link, 6000, _sine)
     assert e_ch.min() >= -1e-12

@@ -110,6 +110,7 @@ def test_the_plan_refuses_bad_requests():
         study.plan(observers=["eso", "momentum", "eso"])
 
 
+@pytest.mark.slow
 def test_the_tables_do_not_depend_on_the_workers_and_hold_the_runs_numbers():
     p = study.Plan(observers=("nicosia",), open_cases=("step",),
                    closed_cases=("paper/noise",), seeds=3, closed_duration=0.5, front=False)

@@ -34,6 +34,8 @@ CASES = [(pid, obs) for pid in preset_ids() if not pid.startswith("delay/")
          for obs in ("eaob", "nicosia")] + [("delay/intercontinental-none", "eaob"),
                                             ("delay/geo-wave", "eaob"),
                                             ("delay/intercontinental-tdpa", "nicosia")]
+#: the fast lane's cases: the closed-form arm, a URDF robot, a wave channel under delay
+FAST = {("paper/nominal", "eaob"), ("panda/payload", "eaob"), ("delay/geo-wave", "eaob")}
 CRIMSON = np.array([220, 20, 60])  # style.DIVERGED
 
 
@@ -137,7 +139,9 @@ def animated(tmp_path_factory):
     return get
 
 
-@pytest.mark.parametrize("pid, obs", CASES, ids=[f"{p}-{o}" for p, o in CASES])
+@pytest.mark.parametrize("pid, obs", [pytest.param(p, o, marks=() if (p, o) in FAST else
+                                                   pytest.mark.slow) for p, o in CASES],
+                         ids=[f"{p}-{o}" for p, o in CASES])
 def test_every_preset_animates_into_a_gif_and_a_page(animated, pid, obs, tmp_path):
     traj, out, written = animated(pid, obs)
     assert [p.name for p in written] == ["animation.gif", "animation.html"]

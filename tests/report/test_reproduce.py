@@ -13,8 +13,10 @@ from teleobs.batch import RunSpec, run_all
 from teleobs.cli import main
 from teleobs.report import forcelaw, style
 
-# its module-scoped runs are costly: one worker takes the whole module
-pytestmark = pytest.mark.xdist_group("reproduce")
+# its module-scoped runs are costly (a minute): one worker takes the whole module, and the
+# fast lane leaves it out (`test_tables.py`, `test_delay.py`, `test_forcelaw.py` and
+# `test_figures.py` check its parts)
+pytestmark = [pytest.mark.xdist_group("reproduce"), pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")

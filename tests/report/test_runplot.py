@@ -64,6 +64,49 @@ def test_a_figure_at_the_users_settings(tmp_path):
         assert image.format == "PNG" and image.size == size
 
 
+def _overlaps(fig):
+    """Pairs of panels whose drawn extents (labels, ticks and titles included) overlap;
+    twin axes (one position, two y-axes) count as one panel."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    panels = {}
+    for ax in fig.axes:
+        if ax.axison:
+            key = tuple(np.round(ax.get_position().bounds, 6))
+            box = ax.get_tightbbox(renderer)
+            panels[key] = box if key not in panels else type(box).union([panels[key], box])
+    boxes = list(panels.values())
+    return [(i, j) for i in range(len(boxes)) for j in range(i + 1, len(boxes))
+            if boxes[i].overlaps(boxes[j])
+            and min(boxes[i].x1, boxes[j].x1) - max(boxes[i].x0, boxes[j].x0) > 1
+            and min(boxes[i].y1, boxes[j].y1) - max(boxes[i].y0, boxes[j].y0) > 1]
+
+
+@pytest.mark.real_figures
+@pytest.mark.parametrize("which", list(runplot.FIGURES))
+def test_at_the_users_settings_no_panel_covers_another(which):
+    """The constrained layout of a user's figures keeps every panel's labels clear of the
+    others' (the tests draw without it, `conftest.py`)."""
+    assert style.LAYOUT == "constrained"
+    traj = simulate(load_scenario("paper/nominal", {"duration": 0.05}))
+    fig = runplot.run_figure(traj, which)
+    assert type(fig.get_layout_engine()).__name__ == "ConstrainedLayoutEngine"
+    assert _overlaps(fig) == []
+    runplot._plt().close(fig)
+
+
+@pytest.mark.parametrize("which", ["errors", "positions", "filter"])
+def test_without_a_layout_engine_the_panels_overlap(which):
+    """The control of the test above: drawn without a layout engine (the tests' settings),
+    these figures' panels overlap, and `_overlaps` sees it."""
+    assert style.LAYOUT is None
+    traj = simulate(load_scenario("paper/nominal", {"duration": 0.05}))
+    fig = runplot.run_figure(traj, which)
+    assert _overlaps(fig) != []
+    runplot._plt().close(fig)
+
+
+@pytest.mark.slow
 def test_run_plot_then_plot_again(tmp_path, capsys):
     run = tmp_path / "run"
     assert main(["run", "panda/payload", "--set", "duration=0.1", "--out", str(run),

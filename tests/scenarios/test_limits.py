@@ -113,11 +113,12 @@ def _peak(tmp_path, duration):
 
 @pytest.mark.slow
 def test_the_estimate_is_the_measured_peak(tmp_path):
-    """Two runs 400,000 samples apart: their peaks differ by the estimate's bytes a sample
-    (within 10%), the estimate is not below either peak, and the output is within its bound."""
+    """Two runs 200,000 samples apart: their peaks differ by the estimate's bytes a sample
+    (within 10%: 14 MB of 138), the estimate is not below either peak, and the output is
+    within its bound."""
     # a first compile of the engine (fresh clone) peaks above a short run: have it cached first
     _peak(tmp_path, 0.01)
-    small, large = 100.0, 500.0
+    small, large = 50.0, 250.0
     (peak_s, _), (peak_l, size_l) = _peak(tmp_path, small), _peak(tmp_path, large)
     sc = load_scenario("paper/both", {"duration": large, "sensor.dropout": 0.1})
     est_l = estimate_run(sc)

@@ -89,6 +89,34 @@ def test_golden_outputs_are_reproduced(path, engine):
     assert worst <= TOLERANCE.get(path.name, 1e-9), (which, worst)
 
 
+#: the first second of each golden run the readable engine does not repeat whole
+PREFIX = 1.0
+
+
+@pytest.mark.parametrize("path", [p for p in sorted(GOLDEN.glob("*.npz"))
+                                  if p.stem not in REFERENCE_GOLDEN], ids=lambda p: p.stem)
+def test_the_readable_engine_starts_every_other_golden_run(path):
+    """The golden runs the readable engine does not repeat whole (the compiled loop does the
+    paper's, and the engines agree on every preset below), for their first second: the
+    same samples, each within 1e-9 of the signal's scale over that second; one that diverged
+    within it, at the same sample."""
+    with np.load(path) as data:
+        golden = {name: data[name] for name in NAMES if name in data}
+        meta = json.loads(str(data["meta"]))
+    every = meta["every"]
+    sc = load_scenario(meta["preset"], {"observer": meta["observer"], "duration": PREFIX})
+    traj = simulate(sc, engine="reference")
+    assert traj.engine == "reference"
+    if meta["t_diverged"] is not None and meta["t_diverged"] < PREFIX:
+        assert (traj.status, traj.n_steps, traj.t_diverged) == (
+            meta["status"], meta["n_steps"], meta["t_diverged"])
+    else:
+        assert traj.status != "diverged" and traj.n_steps == round(PREFIX / sc.dt) + 1
+    kept = len(traj.t[::every])
+    worst, which = worst_error(traj, {k: v[:kept] for k, v in golden.items()}, every)
+    assert worst <= TOLERANCE.get(path.name, 1e-9), (which, worst)
+
+
 # The "discrete" form on the noise-free presets amplifies round-off (its gains are huge): a
 # looser bound and, on paper/nominal, a shorter horizon.
 LOOSE = {("paper/nominal", "discrete"): (0.15, 1e-7), ("paper/params", "discrete"): (1.0, 1e-6)}

@@ -79,7 +79,7 @@ def front_markdown(front: Sequence[dict[str, Any]]) -> str:
 def front_figure(out: Path, front: Sequence[dict[str, Any]]) -> Path:
     """``front.png/pdf``: noise std against t50 per observer (log–log, 95% bars)."""
     plt = style.plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout=style.LAYOUT)
     observers = list(dict.fromkeys(r["observer"] for r in front))
     for o in observers:
         rs = [r for r in front if r["observer"] == o and math.isfinite(r["t50_ms"])

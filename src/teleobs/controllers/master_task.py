@@ -141,7 +141,7 @@ def _error_at(model, q, xr, z, J, m):
     return math.sqrt(e)
 
 
-@njit(inline="always")
+@njit
 def task_torque(model, q, v, f_h, f_e, theta, state, K_tc, K_tic, damping, max_speed, K_md,
                 K_mp, dt, q_ref, work, tau, n, m):
     """``T_m`` into ``tau``; ``state`` ``[∫e (m), q_r (n)]`` updated in place; ``n`` joints,

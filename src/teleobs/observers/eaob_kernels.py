@@ -48,7 +48,7 @@ def eaob_work(n, nx):
             np.empty(nx), np.empty((nx, nx)), np.empty(nx), np.empty(nx))
 
 
-@njit(inline="always")
+@njit
 def eaob_step(model, x, P, dt, tau, y, sign, n, m, nx, order, Q, R_d, Rinv, disc, substeps,
               gate, lo, hi, work):
     """One EAOB step in place on ``x`` (nx,), ``P`` (nx, nx): predict over ``dt`` under the
@@ -126,8 +126,7 @@ def eaob_step_closed_form(geo, x, P, dt, tau, y, sign, order, Q, R_d, Rinv, disc
 def eaob_step_chain(geo, x, P, dt, tau, y, sign, order, Q, R_d, Rinv, disc, substeps, gate,
                     lo, hi, work):
     """`eaob_step` on the closed-form arm with a force chain (``order`` > 1), the state's size
-    read from ``Q``: compiled once, not inlined (the compiled loop inlines only ``S = 1``,
-    whose code is the one run at the paper's settings; a copy per order doubled its compile
+    read from ``Q``: one compilation for every order (one per order doubled the compile
     time)."""
     return eaob_step(geo, x, P, dt, tau, y, sign, NQ, N_TASK, Q.shape[0], order, Q, R_d, Rinv,
                      disc, substeps, gate, lo, hi, work)
@@ -146,7 +145,7 @@ def sqrt_work(n, nx):
             np.empty(nx), np.empty((nx, nx)), np.empty(nx), np.empty(nx))
 
 
-@njit(inline="always")
+@njit
 def eaob_step_sqrt(model, x, S, dt, tau, y, sign, n, m, nx, order, Q, B, Rh, R_d, Rinv, disc,
                    substeps, gate, lo, hi, work):
     """`eaob_step` in square-root form: the lower-triangular factor ``S`` (``P = S Sᵀ``) is

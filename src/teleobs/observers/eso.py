@@ -96,7 +96,7 @@ def eso_work(n, m, order):
     return (np.empty((4, nz)), np.empty(nz), np.empty(n), np.empty(n), np.empty((m, n)))
 
 
-@njit(inline="always")
+@njit
 def eso_step(model, z, dt, tau, y0, y, L, theta, order, substeps, work, n):
     """Integrate the ESO (module docstring) over ``dt`` in place on ``z``, the torque ``tau``
     held and the sample going linearly from ``y0`` (the last) to ``y`` (RK4, ``substeps``
@@ -132,7 +132,7 @@ def eso_step(model, z, dt, tau, y0, y, L, theta, order, substeps, work, n):
             rk4_combine(z, K, h, nz)
 
 
-@njit(inline="always")
+@njit
 def eso_estimate(model, z, tau, theta, sign, threshold, damping, work, f, a, n, m):
     """``f̂ = s J(q̂)⁻ᵀ d̂`` into ``f`` and the model acceleration ``FD(q̂, v̂, τ + d̂, θ)`` into
     ``a``; ``n`` joints, ``m`` task axes."""

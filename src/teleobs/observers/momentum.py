@@ -105,7 +105,7 @@ def momentum_work(n, m):
     return np.zeros(n), np.empty(n), np.empty(n), eso_work(n, m, 1), np.zeros(3 * n)
 
 
-@njit(inline="always")
+@njit
 def momentum_at(model, q, v, theta, pd, work, n):
     """``pd = [M(q) v, C(q, v)ᵀ v − g(q)]`` (2n,): the momentum (as ``ID(q, 0, v) − ID(q, 0, 0)``)
     and the configuration terms of its rate."""
@@ -117,7 +117,7 @@ def momentum_at(model, q, v, theta, pd, work, n):
     momentum_drift(model, q, v, theta, pd[n:])
 
 
-@njit(inline="always")
+@njit
 def momentum_step(model, r, pd, h, acc, q, v, K, theta, order, exact, work, n):
     """The filter (module docstring) over an interval of ``h`` s ending at ``(q, v)``, the
     torque's integral over it ``acc`` (n,): ``r`` (2n,) ``[r, x]`` and ``pd`` (2n,) ``[p, d]``
@@ -145,7 +145,7 @@ def momentum_step(model, r, pd, h, acc, q, v, K, theta, order, exact, work, n):
             r[n + i] = x + kh * (u - x)
 
 
-@njit(inline="always")
+@njit
 def velocity_difference(qv, y, h, cutoff, n):
     """``qv = [y, b v + (1 − b) (y − q)/h]`` in place, ``b = e^{−ω_v h}`` (``h = 0``: ``q``
     only)."""

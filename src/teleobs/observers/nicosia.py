@@ -75,7 +75,7 @@ def nicosia_work(n, m):
     return (np.empty((4, 2 * n)), np.empty(2 * n), np.empty(n), np.empty(n), np.empty((m, n)))
 
 
-@njit(inline="always")
+@njit
 def nicosia_step(model, x, dt, tau, y, K1, K2, theta, substeps, work, n):
     """Integrate (20) over ``dt`` in place on ``x = [q̂, v̂]`` (2n,), the sample ``y`` and the
     torque ``tau`` held (RK4, ``substeps`` steps); ``n`` joints."""
@@ -102,7 +102,7 @@ def nicosia_step(model, x, dt, tau, y, K1, K2, theta, substeps, work, n):
             rk4_combine(x, K, h, 2 * n)
 
 
-@njit(inline="always")
+@njit
 def nicosia_estimate(model, x, tau, y, K2, theta, sign, threshold, damping, work, f, a, n, m):
     """(21) ``f̂ = s J(q̂)⁻ᵀ K2 e`` into ``f`` and the model acceleration of (20b) into ``a``,
     at ``x = [q̂, v̂]``, ``e = y − q̂``; ``n`` joints, ``m`` task axes."""

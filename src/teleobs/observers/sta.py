@@ -75,7 +75,7 @@ def sta_work(n, m):
     return np.empty(n), np.empty(n), np.zeros(n), np.empty(3 * n), eso_work(n, m, 1)
 
 
-@njit(inline="always")
+@njit
 def sta_step(model, x, dt, tau, y0, y, alpha, lam, cutoff, theta, substeps, work, n):
     """Integrate the observer (module docstring) over ``dt`` in place on ``x`` (explicit Euler,
     ``substeps`` steps), the torque ``tau`` held and the sample going linearly from ``y0`` (the
@@ -103,7 +103,7 @@ def sta_step(model, x, dt, tau, y0, y, alpha, lam, cutoff, theta, substeps, work
             x[4 * n + i] = w3 + h * cutoff * (w2 - w3)
 
 
-@njit(inline="always")
+@njit
 def sta_torque(model, x, y, theta, work, z, n):
     """``z = [q̂, v̂, τ̂_ext]`` (3n,) with ``τ̂_ext = M(y) w₃`` (as ``ID(y, 0, w₃) − ID(y, 0, 0)``)."""
     _, g, zero, _, _ = work

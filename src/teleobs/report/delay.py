@@ -217,7 +217,7 @@ def figures(out_dir: str | Path, summary: Sequence[dict[str, Any]],
     by = {(float(r["delay_ms"]), float(r["loss_pct"]), r["method"]): r for r in summary}
 
     fig, axs = plt.subplots(1, len(methods), figsize=(3.6 * len(methods), 2.9),
-                            squeeze=False, constrained_layout=True)
+                            squeeze=False, layout=style.LAYOUT)
     image = None
     for ax, m in zip(axs[0], methods, strict=True):
         grid = np.full((len(losses), len(delays)), np.nan)
@@ -239,7 +239,7 @@ def figures(out_dir: str | Path, summary: Sequence[dict[str, Any]],
         fig.colorbar(image, ax=list(axs[0]), shrink=0.9, label="share stable")
     style.save(fig, out / "stability")
 
-    fig, axs = plt.subplots(1, 2, figsize=(8.0, 3.0), constrained_layout=True)
+    fig, axs = plt.subplots(1, 2, figsize=(8.0, 3.0), layout=style.LAYOUT)
     x = {d: i for i, d in enumerate(delays)}  # delay as a category: 0 ms is shown
     colours = dict(zip(METHODS, ("tab:red", "tab:blue", "tab:green"), strict=True))
     for ax, key, label in ((axs[0], "force_error", "force error RMS ‖f_h − f_e‖ (N)"),

@@ -130,7 +130,7 @@ def paper_figure(runs: list[Trajectory], preset: str, observer: str, side: str) 
     An observer that does not estimate θ (Nicosia) gets its fixed nominal θ drawn in e/f,
     labelled so."""
     plt = _plt()
-    fig, axes = plt.subplots(3, 2, figsize=(9.0, 8.0), constrained_layout=True)
+    fig, axes = plt.subplots(3, 2, figsize=(9.0, 8.0), layout=style.LAYOUT)
     letters = iter("abcdef")
     axis_names = style.axis_names(runs[0].scenario_toml)
     estimates = _estimates_theta(observer)
@@ -161,7 +161,7 @@ def comparison_figure(eaob: list[Trajectory], nicosia: list[Trajectory], preset:
     The y-limits are set by the observers whose seed 0 did not diverge (`_draw`); a diverged
     run is drawn clipped, its divergence marked, and its short life shown in an inset."""
     plt = _plt()
-    fig, axes = plt.subplots(4, 2, figsize=(9.0, 10.0), constrained_layout=True)
+    fig, axes = plt.subplots(4, 2, figsize=(9.0, 10.0), layout=style.LAYOUT)
     names = style.axis_names(eaob[0].scenario_toml)
     rows = [(r"$f_h - \hat{f}_e$", lambda t: t.f_h - t.f_e_hat, "N"),
             (r"$f_e - \hat{f}_e$", lambda t: t.f_e - t.f_e_hat, "N"),
@@ -208,7 +208,7 @@ def robot_figure(eaob: Trajectory, nicosia: Trajectory, preset: str, mass: float
     m = eaob.f_e.shape[1]
     names = style.axis_names(eaob.scenario_toml)
     env = scenario_of(eaob).environment
-    fig, axes = plt.subplots(3, m, figsize=(4.5 * m, 9.0), constrained_layout=True,
+    fig, axes = plt.subplots(3, m, figsize=(4.5 * m, 9.0), layout=style.LAYOUT,
                              squeeze=False)
     for c in range(m):
         for traj in (nicosia, eaob):

@@ -284,7 +284,7 @@ def figure_map(out_dir: str | Path, runs: Sequence[dict[str, Any]]) -> Path:
     out = Path(out_dir)
     rows = [(tuning, start) for tuning in TUNINGS for start in STARTS]
     fig, axs = plt.subplots(len(rows), len(LAWS), figsize=(3.3 * len(LAWS), 3.1 * len(rows)),
-                            squeeze=False, constrained_layout=True)
+                            squeeze=False, layout=style.LAYOUT)
     ring = np.linspace(0.0, 2.0 * math.pi, 200)
     for i, (tuning, start) in enumerate(rows):
         for j, law in enumerate(LAWS):

@@ -68,7 +68,7 @@ class _Run:
 
 def _grid(rows: int, cols: int, width: float = 4.2, height: float = 2.6) -> tuple[Any, Any]:
     fig, axes = _plt().subplots(rows, cols, figsize=(width * cols, height * rows),
-                                constrained_layout=True, squeeze=False)
+                                layout=style.LAYOUT, squeeze=False)
     return fig, axes
 
 

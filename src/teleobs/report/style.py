@@ -21,6 +21,9 @@ DPI = 150
 #: what `save` writes of every figure: a PNG to look at, a PDF to print or typeset (the
 #: tests write PNGs only, at a low `DPI`, and check these settings in one test)
 FORMATS = ("png", "pdf")
+#: matplotlib's layout engine of every figure (`layout=` of `subplots`): constrained keeps
+#: labels clear of each other (the tests draw without one, and check it in one test)
+LAYOUT: str | None = "constrained"
 #: the true signal, in every figure
 TRUE = "0.15"
 #: the estimate of a side, when one figure shows one run (master, slave)
@@ -147,6 +150,6 @@ def band(samples: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndar
             np.percentile(stack, 97.5, axis=0))
 
 
-__all__ = ["COLOURS", "DIVERGED", "DPI", "FORMATS", "NAMES", "SIDE", "TRUE", "axis_names",
+__all__ = ["COLOURS", "DIVERGED", "DPI", "FORMATS", "LAYOUT", "NAMES", "SIDE", "TRUE", "axis_names",
            "band", "calm", "colour", "finish", "fit_ylim", "mark_divergence", "math", "name",
            "plt", "save"]

@@ -398,8 +398,9 @@ def _environment_cross_check(sc: Scenario) -> None:
 
 # -- resources -----------------------------------------------------------------------------
 
-#: a teleobs process before its first sample (measured: 172 MiB for `teleobs run`)
-BASE_BYTES = 200e6
+#: a teleobs process at its peak apart from the record (measured: 214 MB, the peak of a 10 ms
+#: `teleobs run paper/both`; with a margin, as it varies from run to run)
+BASE_BYTES = 240e6
 FLOAT_BYTES = 8
 
 

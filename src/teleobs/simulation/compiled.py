@@ -7,6 +7,10 @@ Nothing here is an equation: each phase calls the driver its component's readabl
 `interaction.forces.agent_force`, `health`), with the closed-form kernels of
 `model.planar2r_kernels` as the model. The record's layout is `record.Layout`'s. `engines`
 decides which scenarios it runs.
+
+The drivers of the paper's sample (the plant, the joint-space master law, the slave's law, the
+sensor) are inlined; the observers' steps and the task law are compiled on their own and
+called, with the arm's sizes as constants (`_jit.njit` says why).
 """
 
 from __future__ import annotations
@@ -215,11 +219,12 @@ def run(rec, ctrl, n_steps, pr, draws, net, cov):
         h_obs = t - t_obs
         for s in range(2):
             if inner == EAOB:
-                # the paper's S = 1 inlined with its size a constant (as `n`, `m`, `p`); a
-                # longer chain through one compiled call with the size read from Q
+                # one compiled call (not inlined: `_jit.njit`), the paper's S = 1 with its
+                # sizes constants (numba compiles literal arguments in); a longer chain with
+                # the size read from Q
                 if pr.eaob_order == 1:
-                    used[s] = eaob_step(geo, X[s], P[s], h_obs, tau[s], y[s], signs[s], n, m,
-                                        NX1, 1, pr.Q[s], pr.R_d[s], pr.R_inv[s], pr.disc,
+                    used[s] = eaob_step(geo, X[s], P[s], h_obs, tau[s], y[s], signs[s], NQ,
+                                        N_TASK, NX1, 1, pr.Q[s], pr.R_d[s], pr.R_inv[s], pr.disc,
                                         pr.obs_substeps, pr.gate, pr.theta_min,
                                         pr.theta_max, ework)
                 else:
