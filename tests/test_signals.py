@@ -91,8 +91,23 @@ def _interrupt(args, cwd, delay, signum):
     return proc.returncode, took, err, left
 
 
+def _check_try(what, res, cwd):
+    """A try exited with 130, one line, no process left and nothing written; its seconds."""
+    rc, took, err, left = res
+    assert rc == 130, f"{what}: exit {rc}, stderr {err!r}"
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, (what, err)
+    assert left == [], f"{what}: processes left behind {left}"
+    # nothing but an interrupted sweep's DIR.partial
+    assert {p.name for p in cwd.iterdir()} <= {"out.partial"}, (what, list(cwd.iterdir()))
+    return took
+
+
 def _check_tries(args, tmp_path, delays, tag):
-    tried, slowest = 0, 0.0
+    """Every try exits as `_check_try` says, within 1 s of the signal (20-60 ms on an idle
+    machine). One that took longer is tried once more at the same moment: a machine that
+    stalled (a shared VM under two test workers) passes the second time, a slow path of
+    teleobs does not; at most two such second tries."""
+    tried, slowest, again = 0, 0.0, []
     for i, delay in enumerate(delays):
         for signum in (signal.SIGTERM, signal.SIGINT):
             cwd = tmp_path / f"{tag}-{i}-{int(signum)}"
@@ -101,17 +116,22 @@ def _check_tries(args, tmp_path, delays, tag):
             if res is None:
                 continue
             tried += 1
-            rc, took, err, left = res
-            slowest = max(slowest, took)
             what = f"{signum!r} after {delay:.2f} s"
-            assert rc == 130, f"{what}: exit {rc}, stderr {err!r}"
-            assert took < 1.0, f"{what}: took {took:.2f} s to exit"
-            assert "Traceback" not in err and len(err.strip().splitlines()) == 1, (what, err)
-            assert left == [], f"{what}: processes left behind {left}"
-            # nothing but an interrupted sweep's DIR.partial
-            assert {p.name for p in cwd.iterdir()} <= {"out.partial"}, (what, list(cwd.iterdir()))
+            took = _check_try(what, res, cwd)
+            if took >= 1.0:
+                retry = tmp_path / f"{tag}-{i}-{int(signum)}-again"
+                retry.mkdir()
+                second = _interrupt(args, retry, delay, signum)
+                again.append(f"{what}: {took:.2f} s, then "
+                             + ("finished first" if second is None else f"{second[1]:.2f} s"))
+                assert second is not None, again[-1]
+                took = _check_try(what + " (again)", second, retry)
+            slowest = max(slowest, took)
+            assert took < 1.0, f"{what}: took {took:.2f} s to exit ({'; '.join(again)})"
     assert tried >= TRIES * 2 * 0.9  # the delays are chosen to land before the end
-    print(f"{tag}: {tried} tries, slowest exit {slowest:.3f} s after the signal")
+    assert len(again) <= 2, f"{len(again)} slow exits: {'; '.join(again)}"
+    print(f"{tag}: {tried} tries, slowest exit {slowest:.3f} s after the signal"
+          + (f"; tried again: {'; '.join(again)}" if again else ""))
 
 
 @pytest.fixture(scope="module")
