@@ -153,3 +153,59 @@ def test_console_script_runs_as_a_subprocess(tmp_path):
                          text=True)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "s" / "trajectory.npz").exists()
+
+
+def _entry(monkeypatch, cli_main):
+    """`teleobs.__main__.main` in this process, around ``cli_main``; returns what it returned
+    (or the code it would have left the process with) and whether the signal handlers went in
+    first. The handlers are put back afterwards, as the process would never have to."""
+    from teleobs import __main__ as entry
+    from teleobs import _signals
+
+    restores, order = [], []
+    real_install = _signals.install
+
+    def install():
+        order.append("handlers")
+        restores.append(real_install())
+        return restores[-1]
+
+    def run():
+        order.append("cli")
+        return cli_main()
+
+    monkeypatch.setattr(_signals, "install", install)
+    monkeypatch.setattr("teleobs.cli.main", run)
+    monkeypatch.setattr(entry, "_exit_now", lambda code: order.append(f"exit {code}"))
+    try:
+        return entry.main(), order
+    finally:
+        for restore in restores:
+            restore()
+
+
+def test_the_entry_point_installs_the_handlers_then_runs_the_command(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["teleobs", "list"])
+    code, order = _entry(monkeypatch, main)
+    assert code == 0 and order[:2] == ["handlers", "cli"]  # (cli.main installs them again)
+    assert "paper/nominal" in capsys.readouterr().out
+
+
+def test_the_entry_point_ends_an_interruption_with_130_and_one_line(monkeypatch, capsys):
+    def interrupted():
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:  # as a signal inside a dataclass's exec arrives
+            raise RuntimeError("error calling __set_name__") from exc
+
+    code, order = _entry(monkeypatch, interrupted)
+    assert code == 130 and order == ["handlers", "cli", "exit 130"]
+    assert capsys.readouterr().err == "teleobs: interrupted; nothing was written\n"
+
+
+def test_the_entry_point_lets_any_other_error_through(monkeypatch):
+    def broken():
+        raise ValueError("a bug")
+
+    with pytest.raises(ValueError, match="a bug"):
+        _entry(monkeypatch, broken)
