@@ -32,8 +32,8 @@ MUTANTS = [
         "id": "slave-observer-master-sign",
         "what": "the slave observer given the master's force sign in the compiled loop",
         "file": "src/teleobs/simulation/compiled.py",
-        "old": "h_obs, tau[s], y[s], signs[s], n, m,\n",
-        "new": "h_obs, tau[s], y[s], signs[0], n, m,\n",
+        "old": "h_obs, tau[s], y[s], signs[s], NQ,\n",
+        "new": "h_obs, tau[s], y[s], signs[0], NQ,\n",
         "tests": (
             "tests/simulation/test_engines.py::test_golden_outputs_are_reproduced",
             "tests/simulation/test_engines.py::test_both_engines_agree",
