@@ -31,6 +31,7 @@ def _leftovers(tmp_path, name):
     return [p.name for p in tmp_path.iterdir() if p.name.startswith(f".{name}.")]
 
 
+@pytest.mark.slow
 def test_sigterm_during_a_run_leaves_nothing(tmp_path):
     out = tmp_path / "run"
     proc = _start(["run", "paper/both", "--engine", "reference", "--set", "duration=60",
@@ -59,6 +60,7 @@ SWEEP = ["sweep", "paper/both", "--seeds", "12", "--set", "duration=0.5", "--job
          "--engine", "reference"]
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_resumes_to_the_same_tables(tmp_path, capsys):
     out = tmp_path / "s"
     staging = partial_dir(out)

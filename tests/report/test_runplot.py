@@ -142,6 +142,7 @@ def test_nicosia_theta_is_not_drawn_as_an_estimate(tmp_path):
     runplot._plt().close(fig)
 
 
+@pytest.mark.slow
 def test_a_diverged_run_is_drawn_to_its_end(tmp_path):
     traj = simulate(load_scenario("paper/params", {"observer": "nicosia", "duration": 0.3}))
     assert traj.status == "diverged"
@@ -196,6 +197,7 @@ def test_plot_errors_are_one_line(tmp_path, capsys, make):
     assert not (d / "plots").exists()
 
 
+@pytest.mark.slow
 def test_no_text_relies_on_a_combining_hat(tmp_path):
     """U+0302 after a letter is lost at PNG resolution: every hat is mathtext."""
     from matplotlib.text import Text

@@ -193,7 +193,9 @@ def test_starting_at_the_singularity(observer):
     assert tr.status != "diverged" and tr.q_m[0, 1] == 0.0
 
 
-@pytest.mark.parametrize("changes", [{"cartesian.damping": 0.0}, {"cartesian.map": "exact"}])
+@pytest.mark.parametrize("changes", [pytest.param({"cartesian.damping": 0.0},
+                                                  marks=pytest.mark.slow),
+                                     {"cartesian.map": "exact"}])
 def test_undamped_nicosia_at_the_singularity_stops_cleanly(changes):
     tr = simulate(load_scenario("paper/nominal", {"observer": "nicosia", **changes,
                                                   "duration": 0.5}))

@@ -108,7 +108,9 @@ def test_a_robot_default_of_the_wrong_size_must_be_set():
         scenario_from_dict({"robot": robot})
 
 
-@pytest.mark.parametrize("disc", ["kalman-bucy", "cd-ekf", "discrete"])
+# Kalman-Bucy's 9 s of Pinocchio steps: slow (the other two keep the fast lane on the Panda)
+@pytest.mark.parametrize("disc", [pytest.param("kalman-bucy", marks=pytest.mark.slow),
+                                  "cd-ekf", "discrete"])
 def test_every_discretisation_runs_the_panda(disc):
     tr = simulate(load_scenario("panda/payload", {"duration": 0.3,
                                                   "eaob.discretisation": disc}))
