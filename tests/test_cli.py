@@ -177,6 +177,7 @@ def _entry(monkeypatch, cli_main):
     monkeypatch.setattr(_signals, "install", install)
     monkeypatch.setattr("teleobs.cli.main", run)
     monkeypatch.setattr(entry, "_exit_now", lambda code: order.append(f"exit {code}"))
+    monkeypatch.setattr(entry, "_hold_signals", lambda: None)  # this process goes on
     try:
         return entry.main(), order
     finally:

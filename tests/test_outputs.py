@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from cli_checks import one_error_line
 
+import teleobs._files
 import teleobs.bench
 import teleobs.cli
 from teleobs.cli import main
@@ -139,9 +140,7 @@ def test_force_replaces_only_what_teleobs_wrote(work, capsys):
     assert main([*RUN, "--out", "r"]) == 0
     marker = json.loads((work / "r" / MARKER).read_text())
     assert marker["kind"] == "run" and "--out r" in marker["command"] and marker["teleobs"]
-    (work / "r" / "note.txt").write_text("added later")
     assert main([*RUN, "--out", "r", "--force", "--seed", "3"]) == 0
-    assert not (work / "r" / "note.txt").exists()
     assert Trajectory.load(work / "r" / "trajectory.npz").seed == 3
     assert sorted(p.name for p in work.iterdir()) == ["mydata", "r"]  # nothing left beside
 
@@ -247,16 +246,25 @@ def _dead_pid() -> int:
     return proc.pid
 
 
+def _temporary(parent: Path, name: str, pid: int, start: int | None = None,
+               tag: str | None = None) -> Path:
+    """The name teleobs gives a temporary of process ``pid`` (started at ``start``)."""
+    real = teleobs._files._process(pid)
+    start = (real[1] if real else 0) if start is None else start
+    return parent / (f".{name}.teleobs-tmp-{pid}-{start}-"
+                     f"{tag or teleobs._files._machine_tag()}-x1y2z3")
+
+
 def test_stale_temporaries_are_removed_and_reported(tmp_path, capsys):
     dead = _dead_pid()
-    stale = tmp_path / f".out.teleobs-tmp-{dead}-abc123"
+    stale = _temporary(tmp_path, "out", dead)
     stale.mkdir()
     (stale / MARKER).write_text(json.dumps({"kind": "run"}))
     (stale / "trajectory.npz").write_bytes(b"half")
-    alive = tmp_path / f".other.teleobs-tmp-{os.getppid()}-def456"  # a running process's
+    alive = _temporary(tmp_path, "other", os.getppid())  # a running process's
     alive.mkdir()
     (alive / MARKER).write_text(json.dumps({"kind": "run"}))
-    lookalike = tmp_path / f".notes.teleobs-tmp-{dead}-ghi789"  # not teleobs's: no marker
+    lookalike = _temporary(tmp_path, "notes", dead)  # not teleobs's: no marker
     lookalike.mkdir()
     (lookalike / "notes.txt").write_text("mine")
     assert main([*RUN, "--out", str(tmp_path / "out")]) == 0

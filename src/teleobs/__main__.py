@@ -5,8 +5,13 @@ while numpy, numba and Pinocchio load also ends with exit code 130 and one line.
 interpreter's own start-up, before this module runs, keeps the default behaviour.)
 """
 
+import atexit
 import os
+import signal
 import sys
+
+_HELD = (signal.SIGINT, signal.SIGTERM)
+_exiting = {"now": False}
 
 
 def main() -> int:
@@ -14,10 +19,12 @@ def main() -> int:
     from . import _signals
 
     _signals.install()  # for the life of the process: no gap before cli.main's own
+    atexit.register(_exit_if_signalled)  # the first registered: it runs last
     try:
         from .cli import main as cli_main
 
         code = cli_main()
+        _hold_signals()
     except BaseException as exc:
         if not _interruption(exc):
             raise
@@ -26,6 +33,29 @@ def main() -> int:
     if code == 130:
         _exit_now(code)
     return code
+
+
+def _hold_signals() -> None:
+    """The command has finished: from here on, a signal ends the process with 130 at the end
+    of its exit (`_exit_if_signalled`), not by the signal (exit −2, −15)."""
+    _exiting["now"] = True
+
+
+def _exit_if_signalled() -> None:
+    """The last atexit handler: signals are ignored for the rest of the exit (the default
+    handlers Python puts back would end it by the signal), and one that arrived during the
+    exit (the handler's flag) ends the process with 130, as an interruption does elsewhere."""
+    if not _exiting["now"]:
+        return
+    for s in _HELD:
+        signal.signal(s, signal.SIG_IGN)
+    from . import _signals
+
+    try:
+        _signals.check()
+    except KeyboardInterrupt:
+        print("teleobs: interrupted while exiting; the command had finished", file=sys.stderr)
+        _exit_now(130)
 
 
 def _interruption(exc: BaseException) -> bool:

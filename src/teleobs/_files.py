@@ -3,13 +3,14 @@ complete or not at all.
 
 `prepare_output` does everything that can fail about a location before any work starts: it
 checks the path, creates the missing parents and a temporary directory beside the output
-(`.NAME.teleobs-tmp-PID-XXXX`, holding the marker `.teleobs-run`), and removes the temporary
-directories that earlier teleobs processes, since ended, left there. At the end the temporary
-directory is renamed into place in one move that fails, rather than replaces, when something
-appeared at the output meanwhile (the result is then kept beside it, under a name the error
-reports). ``--force`` replaces only a directory that holds teleobs's marker, and deletes the old
-one only once the new one is in place. A failure or an interruption removes the temporary
-directory and the parents teleobs created.
+(`.NAME.teleobs-tmp-PID-START-MACHINE-XXXX`, holding the marker `.teleobs-run`), and removes
+the temporary directories that earlier teleobs processes, provably ended (`owner_state`), left
+there. At the end the marker gets the manifest of what was written and the temporary directory
+is renamed into place in one move that fails, rather than replaces, when something appeared at
+the output meanwhile (the result is then kept beside it, under a name the error reports).
+``--force`` replaces only a directory that holds nothing but what its marker's manifest lists,
+and deletes the old one only once the new one is in place. A failure or an interruption
+removes the temporary directory and the parents teleobs created.
 """
 
 from __future__ import annotations
@@ -17,22 +18,25 @@ from __future__ import annotations
 import csv
 import ctypes
 import errno
+import functools
+import hashlib
 import io
 import json
 import math
 import os
 import re
 import shutil
+import socket
 import stat
 import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, NoReturn
 
 from . import _signals
 
@@ -46,8 +50,14 @@ KINDS = (*OUTPUT_KINDS, "sweep-partial")
 #: places no output goes, whatever --force says (checked on the resolved path)
 SYSTEM_DIRS = ("/bin", "/boot", "/dev", "/etc", "/lib", "/lib32", "/lib64", "/libx32", "/proc",
                "/run", "/sbin", "/sys", "/usr", "/var/lock", "/var/run")
-_TMP_NAME = re.compile(r"^\..*\.teleobs-tmp-(\d+)-[A-Za-z0-9_]+$")
-_MARKER_MAX_BYTES = 65536
+#: a temporary's name: its owner's PID, start time and machine tag (`_machine_tag`)
+_TMP_NAME = re.compile(r"^\..*\.teleobs-tmp-(\d+)-(\d+)-([0-9a-f]{8})-[A-Za-z0-9_]+$")
+_MARKER_MAX_BYTES = 16 << 20  # the manifest of a large output
+#: the lock file of a directory a process works in (an interrupted sweep's DIR.partial)
+LOCK = ".teleobs-lock"
+_BOOT_ID = "/proc/sys/kernel/random/boot_id"
+#: the longest file name and path the kernel takes (Linux's NAME_MAX and PATH_MAX)
+NAME_MAX, PATH_MAX = 255, 4096
 
 
 class OutputError(ValueError):
@@ -78,10 +88,15 @@ def check_path(raw: str | os.PathLike[str], flag: str = "--out", want_dir: bool 
     here = where(flag, text)
     if text == "":
         raise OutputError(f"{here}: is empty; name the output")
-    if "\0" in text:
-        raise OutputError(f"{here}: contains a NUL character")
+    bad = next((c for c in text if ord(c) < 32 or 127 <= ord(c) < 160
+                or c in "\u2028\u2029"), None)
+    if bad is not None:
+        # a newline or escape in a file name breaks every listing and script that reads it
+        raise OutputError(f"{here}: contains the control character U+{ord(bad):04X}; "
+                          "name the output without it")
     if text.strip("/") == "":
         raise OutputError(f"{here}: is the root directory")
+    _refuse_too_long(text, here)
     stripped = text.rstrip("/")
     last = stripped.rsplit("/", 1)[-1]
     if last in (".", ".."):
@@ -98,6 +113,26 @@ def check_path(raw: str | os.PathLike[str], flag: str = "--out", want_dir: bool 
     _refuse_special(real, here)
     _refuse_non_directories(real, here, want_dir)
     return real
+
+
+def _refuse_too_long(text: str, here: str) -> None:
+    """A component longer than NAME_MAX bytes, or a path longer than PATH_MAX, which the
+    kernel refuses (``File name too long``); also the temporary beside it must fit."""
+    for part in text.split("/"):
+        size = len(os.fsencode(part))
+        if size > NAME_MAX:
+            raise OutputError(f"{here}: the name {_cut(part, 40)!r}... is {size} bytes long; "
+                              f"a file name may have at most {NAME_MAX}")
+    size = len(os.fsencode(os.path.abspath(text)))
+    if size >= PATH_MAX - NAME_MAX:  # room for the temporary's name beside it
+        raise OutputError(f"{here}: the path is {size} bytes long; teleobs writes paths of at "
+                          f"most {PATH_MAX - NAME_MAX - 1} bytes (the system's limit is "
+                          f"{PATH_MAX})")
+
+
+def _cut(name: str, size: int) -> str:
+    """The longest start of ``name`` that is at most ``size`` bytes (whole characters)."""
+    return os.fsencode(name)[:size].decode("utf-8", "ignore")
 
 
 def _refuse_special(real: Path, here: str) -> None:
@@ -161,14 +196,16 @@ def _remove_empty(created: list[Path]) -> None:
 # -- markers and stale temporaries ----------------------------------------------------------
 
 
-def write_marker(d: Path, kind: str, command: str) -> None:
-    """Mark ``d`` as written by teleobs (``--force`` replaces only marked directories)."""
+def write_marker(d: Path, kind: str, command: str, manifest: bool = False) -> None:
+    """Mark ``d`` as written by teleobs; with ``manifest``, list everything ``d`` now holds
+    (``--force`` replaces only a directory that holds nothing else)."""
     from . import __version__
 
-    text = json.dumps({"teleobs": __version__, "kind": kind, "command": command,
-                       "pid": os.getpid(), "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")},
-                      indent=2)
-    write_atomically(d / MARKER, text + "\n")
+    record: dict[str, Any] = {"teleobs": __version__, "kind": kind, "command": command,
+                              **owner(), "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    if manifest:
+        record["files"] = _listing(d)
+    write_atomically(d / MARKER, json.dumps(record, indent=2) + "\n")
 
 
 def read_marker(d: Path) -> dict[str, Any] | None:
@@ -186,28 +223,172 @@ def read_marker(d: Path) -> dict[str, Any] | None:
     return data
 
 
-def pid_alive(pid: int) -> bool:
-    """Whether process ``pid`` exists (a zombie counts as ended)."""
-    if pid == os.getpid():
-        return True
+# -- what teleobs wrote in a directory --------------------------------------------------------
+
+
+def _entries(d: Path, rel: str = "") -> Iterator[tuple[str, str, Path]]:
+    """Every entry under ``d``, sorted, as (relative path, manifest form, path): a directory's
+    form ends in '/', a regular file's is its path, anything else's ends in '?' (never listed).
+    A directory is descended into after it is given."""
+    for entry in sorted(os.scandir(d), key=lambda e: e.name):
+        path = f"{rel}{entry.name}"
+        if entry.is_dir(follow_symlinks=False):
+            yield path, path + "/", Path(entry.path)
+            yield from _entries(Path(entry.path), path + "/")
+        else:
+            yield path, path if entry.is_file(follow_symlinks=False) else path + "?", \
+                Path(entry.path)
+
+
+def _listing(d: Path) -> list[str]:
+    return [form for path, form, _ in _entries(d)
+            if path not in (MARKER, f".{MARKER}.tmp")]
+
+
+def foreign_entry(d: Path, marker: Mapping[str, Any]) -> str | None:
+    """The first entry of ``d`` that teleobs did not write there (that its marker's manifest
+    does not list), or None. A plot or animation teleobs drew into it later (its own marked,
+    clean directory, e.g. ``RUN/plots``) and a killed teleobs's temporary are teleobs's too;
+    another run inside is not."""
+    files = marker.get("files")
+    listed = {f for f in files if isinstance(f, str)} if isinstance(files, list) else set()
+    return _first_foreign(d, "", listed)
+
+
+def _first_foreign(d: Path, rel: str, listed: set[str]) -> str | None:
+    for entry in sorted(os.scandir(d), key=lambda e: e.name):
+        path, full = f"{rel}{entry.name}", Path(entry.path)
+        if entry.is_dir(follow_symlinks=False):
+            if f"{path}/" in listed:
+                found = _first_foreign(full, f"{path}/", listed)
+                if found is not None:
+                    return found
+            elif not (_ended_temporary(entry.name) or _drawn_by_teleobs(full)):
+                return path
+        elif not (path == MARKER or _ended_temporary(entry.name)
+                  or (path in listed and entry.is_file(follow_symlinks=False))):
+            return path
+    return None
+
+
+def _drawn_by_teleobs(d: Path) -> bool:
+    marker = read_marker(d)
+    return (marker is not None and marker["kind"] in DRAWN_KINDS
+            and isinstance(marker.get("files"), list) and foreign_entry(d, marker) is None)
+
+
+def _foreign_or_unreadable(d: Path, marker: Mapping[str, Any]) -> bool:
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True  # someone else's process
-    except OverflowError:
-        return False  # no process has such a number
-    try:
-        with open(f"/proc/{pid}/stat", "rb") as fh:
-            return fh.read().rsplit(b")", 1)[1].split()[0] != b"Z"
-    except (OSError, IndexError):
+        return foreign_entry(d, marker) is not None
+    except OSError:
         return True
+
+
+# -- who owns a temporary or a lock -------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=1)
+def _machine() -> dict[str, str] | None:
+    """What tells this machine and PID namespace apart (boot id, PID namespace, host name),
+    or None where the system does not say (then no owner is ever proven to have ended)."""
+    try:
+        with open(_BOOT_ID, encoding="ascii") as fh:
+            boot = fh.read().strip()
+        ns = os.readlink("/proc/self/ns/pid")
+    except (OSError, UnicodeDecodeError):
+        return None
+    return {"boot_id": boot, "pid_ns": ns, "host": socket.gethostname()} if boot else None
+
+
+def _machine_tag() -> str:
+    """The machine as 8 hex digits for a temporary's name; 00000000 where unknown."""
+    here = _machine()
+    if here is None:
+        return "0" * 8
+    return hashlib.sha256(json.dumps(here, sort_keys=True).encode()).hexdigest()[:8]
+
+
+def _process(pid: int) -> tuple[bytes, int] | None:
+    """The state and start time (field 22 of /proc/PID/stat: clock ticks after boot) of
+    process ``pid``; None if there is no such process."""
+    try:
+        with open(f"/proc/{int(pid)}/stat", "rb") as fh:
+            fields = fh.read().rsplit(b")", 1)[1].split()
+        return fields[0], int(fields[19])  # fields 3 and 22: after the name in parentheses
+    except (OSError, IndexError, ValueError, OverflowError):
+        return None
+
+
+def owner(pid: int | None = None) -> dict[str, Any]:
+    """What a lock or marker records of its owner: this process (or process ``pid`` of this
+    machine): its PID, start time, and the machine (`_machine`)."""
+    pid = os.getpid() if pid is None else pid
+    proc = _process(pid)
+    return {"pid": pid, "pid_start": proc[1] if proc else None,
+            **(_machine() or {"host": socket.gethostname()})}
+
+
+def owner_state(rec: Mapping[str, Any]) -> str:
+    """``"self"``, ``"ended"`` (provably: recorded on this machine, in this PID namespace,
+    and no process has its PID with its start time), ``"running"``, or ``"unknown"`` (from
+    another machine, boot or container, or not said: it may be running). Only an ended
+    owner's temporaries and locks are taken over."""
+    pid, start = rec.get("pid"), rec.get("pid_start")
+    here = _machine()
+    if (type(pid) is not int or pid <= 0 or here is None
+            or any(rec.get(k) != v for k, v in here.items())):
+        return "unknown"
+    proc = _process(pid)
+    if proc is None or proc[0] == b"Z":  # no such process, or one that has ended (a zombie)
+        return "ended"
+    if type(start) is not int:
+        return "unknown"
+    if proc[1] != start:
+        return "ended"  # the PID was reused by a later process
+    return "self" if pid == os.getpid() else "running"
+
+
+def _who(rec: Mapping[str, Any]) -> str:
+    host = rec.get("host")
+    return f"teleobs process {rec.get('pid', '?')}" + (f" on {host}" if host else "")
+
+
+def take_lock(d: Path, here: str, what: str) -> None:
+    """Make this process the owner of ``d`` (its `LOCK` file); `OutputError` as `check_lock`."""
+    check_lock(d, here, what)
+    write_atomically(d / LOCK, json.dumps(owner()) + "\n")
+
+
+def check_lock(d: Path, here: str, what: str) -> None:
+    """`OutputError`, saying how to clear it by hand, when another process holds ``d``'s
+    `LOCK` and has not provably ended (`owner_state`)."""
+    path = d / LOCK
+    try:
+        data = json.loads(read_bounded(path, 4096))
+    except FileNotFoundError:
+        data = None
+    except (OSError, ValueError):
+        data = {}
+    if data is not None:
+        rec = data if isinstance(data, dict) else {}
+        if owner_state(rec) not in ("self", "ended"):
+            raise OutputError(f"{here}: {str(d)!r} belongs to {what} that is still running "
+                              f"or not provably ended ({_who(rec)}); if it has ended, delete "
+                              f"{str(path)!r} and run the command again")
+
+
+def release_lock(d: Path) -> None:
+    """Remove ``d``'s `LOCK` if this process holds it."""
+    try:
+        if owner_state(json.loads(read_bounded(d / LOCK, 4096))) == "self":
+            os.unlink(d / LOCK)
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def clean_stale(parent: Path) -> list[Path]:
     """Remove, and report on stderr, the temporaries in ``parent`` that a teleobs process left
-    when it was killed (its PID is no longer running); the removed paths."""
+    when it was killed (provably ended: `owner_state`); the removed paths."""
     removed: list[Path] = []
     try:
         entries = list(os.scandir(parent))
@@ -215,7 +396,7 @@ def clean_stale(parent: Path) -> list[Path]:
         return removed
     for entry in entries:
         m = _TMP_NAME.match(entry.name)
-        if m is None or pid_alive(int(m.group(1))):
+        if m is None or not _ended_temporary(entry.name):
             continue
         path = Path(entry.path)
         try:
@@ -233,6 +414,13 @@ def clean_stale(parent: Path) -> list[Path]:
     return removed
 
 
+def _ended_temporary(name: str) -> bool:
+    """Whether ``name`` is a teleobs temporary whose owner has provably ended."""
+    m = _TMP_NAME.match(name)
+    return m is not None and m.group(3) == _machine_tag() and owner_state(
+        {"pid": int(m.group(1)), "pid_start": int(m.group(2)), **(_machine() or {})}) == "ended"
+
+
 def _is_teleobs_temporary(path: Path) -> bool:
     """A directory with teleobs's marker (or still empty), or a regular file."""
     st = os.lstat(path)
@@ -244,8 +432,10 @@ def _is_teleobs_temporary(path: Path) -> bool:
 
 
 def _temporary_prefix(real: Path) -> str:
-    # the name is cut so that the prefix and mkdtemp's suffix stay within NAME_MAX
-    return f".{real.name[:100]}.teleobs-tmp-{os.getpid()}-"
+    # the owner in the name (a file has no marker); cut to stay within NAME_MAX
+    proc = _process(os.getpid())
+    return (f".{_cut(real.name, 100)}.teleobs-tmp-{os.getpid()}-{proc[1] if proc else 0}-"
+            f"{_machine_tag()}-")
 
 
 # -- renames that never replace -------------------------------------------------------------
@@ -324,7 +514,7 @@ class Output:
 
     def __init__(self, raw: str | os.PathLike[str], force: bool, kind: str, command: str,
                  flag: str = "--out"):
-        self.raw, self.flag, self.kind = os.fspath(raw), flag, kind
+        self.raw, self.flag, self.kind, self.command = os.fspath(raw), flag, kind, command
         self.where = where(flag, self.raw)
         self.real = check_path(self.raw, flag)
         self.replaces = self._replaceable(force)
@@ -371,7 +561,22 @@ class Output:
         if self.kind in DRAWN_KINDS and marker["kind"] != self.kind:
             raise OutputError(f"{self.where}: holds a teleobs {marker['kind']} output; "
                               f"--force of `teleobs {self.kind}` replaces only its own kind")
+        self._refuse_foreign(marker, "")
         return st.st_dev, st.st_ino
+
+    def _refuse_foreign(self, marker: dict[str, Any], when: str) -> None:
+        """`OutputError` naming the first entry of the output that teleobs did not write."""
+        if not isinstance(marker.get("files"), list):
+            raise OutputError(f"{self.where}: its {MARKER} lists no files (written by an "
+                              "older teleobs), so --force cannot tell teleobs's files from "
+                              "yours; remove it yourself")
+        try:
+            foreign = foreign_entry(self.real, marker)
+        except OSError as exc:
+            raise OutputError(f"{self.where}: cannot be read: {why(exc)}") from None
+        if foreign is not None:
+            raise OutputError(f"{self.where}: holds {foreign!r}, which teleobs did not "
+                              f"write{when}; --force replaces only what teleobs wrote")
 
     @contextmanager
     def writing(self) -> Iterator[Path]:
@@ -399,6 +604,10 @@ class Output:
             return self.result or self.real
         _signals.check()  # an interruption that was swallowed on the way: nothing moves
         self._finished = True
+        try:  # the manifest: what a later --force may delete
+            write_marker(self.tmp, self.kind, self.command, manifest=True)
+        except OSError as exc:
+            raise OutputError(f"{self.where}: cannot write {MARKER}: {why(exc)}") from None
         try:
             if check_path(self.raw, self.flag) != self.real:
                 raise OutputError(f"{self.where}: now leads somewhere else than when "
@@ -423,18 +632,28 @@ class Output:
 
     def _replace(self) -> None:
         """--force: swap the new result with the old marked directory, then delete the old."""
-        if self._identity(self.real) != self.replaces or read_marker(self.real) is None:
+        marker = read_marker(self.real)
+        if self._identity(self.real) != self.replaces or marker is None:
             self._keep(f"{self.where}: was replaced while teleobs was running; it is left as "
                        "it is")
+        self._still_ours(marker)
         try:
             exchange(self.tmp, self.real)
         except OSError as exc:
             self._keep(f"{self.where}: cannot move the result into place: {why(exc)}")
-        if self._identity(self.tmp) != self.replaces:  # lost a race: put theirs back
-            exchange(self.tmp, self.real)
-            self._keep(f"{self.where}: was replaced while teleobs was running; it is left as "
-                       "it is")
+        # the old output is now at the temporary's name: still the one checked, all teleobs's?
+        if self._identity(self.tmp) != self.replaces or _foreign_or_unreadable(self.tmp, marker):
+            exchange(self.tmp, self.real)  # lost a race: put theirs back
+            self._keep(f"{self.where}: changed while teleobs was running; it is left as it is")
         shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def _still_ours(self, marker: dict[str, Any]) -> None:
+        """Keep the result aside if something teleobs did not write appeared in the output
+        while teleobs ran (it is never deleted)."""
+        try:
+            self._refuse_foreign(marker, " (it appeared while teleobs was running)")
+        except OutputError as exc:
+            self._keep(f"{exc}; the output is left as it is")
 
     @staticmethod
     def _identity(path: Path) -> tuple[int, int] | None:
@@ -444,10 +663,10 @@ class Output:
             return None
         return st.st_dev, st.st_ino
 
-    def _keep(self, message: str) -> None:
+    def _keep(self, message: str) -> NoReturn:
         """Give the finished result a visible name beside the output and raise ``message``."""
         for i in range(1, 1000):
-            kept = self.tmp.with_name(f"{self.real.name[:200]}.kept-{os.getpid()}"
+            kept = self.tmp.with_name(f"{_cut(self.real.name, 200)}.kept-{os.getpid()}"
                                       + (f"-{i}" if i > 1 else ""))
             try:
                 rename_noreplace(self.tmp, kept)
@@ -544,7 +763,7 @@ class OutputFile:
                 raise OutputError(f"{self.where}: changed while teleobs was running")
             os.replace(self.tmp, self.real)
         except (OSError, OutputError) as exc:
-            kept = self.tmp.with_name(f"{self.real.name[:200]}.kept-{os.getpid()}")
+            kept = self.tmp.with_name(f"{_cut(self.real.name, 200)}.kept-{os.getpid()}")
             os.replace(self.tmp, kept)
             reason = why(exc) if isinstance(exc, OSError) else str(exc)
             raise OutputError(f"{reason}; the result is kept in {str(kept)!r}") from None
@@ -602,6 +821,10 @@ def guarded_stdout() -> Iterator[None]:
         yield  # sys.stdout is shared: only the main thread (the command line) swaps it
         return
     stream = sys.stdout
+    if stream is None:
+        # closed (`>&-`): refused before any work, as `ls` does; the next file teleobs opened
+        # would otherwise become descriptor 1
+        raise OutputError("standard output is closed; give it a file (or `>/dev/null`)")
     sys.stdout = _GuardedStream(stream)  # type: ignore[assignment]
     try:
         yield
@@ -690,7 +913,8 @@ def _file_kind(mode: int) -> str:
     return next((name for test, name in kinds if test(mode)), "not a file")
 
 
-__all__ = ["MARKER", "Interrupted", "Output", "OutputError", "OutputFile", "StdoutError",
-           "atomic_dir", "check_path", "clean_stale", "guarded_stdout", "human_bytes",
-           "prepare_output", "read_bounded", "read_marker", "silence_stdout", "to_csv",
-           "write_atomically", "write_marker"]
+__all__ = ["LOCK", "MARKER", "Interrupted", "Output", "OutputError", "OutputFile",
+           "StdoutError", "atomic_dir", "check_lock", "check_path", "clean_stale",
+           "foreign_entry", "guarded_stdout", "human_bytes", "owner", "owner_state",
+           "prepare_output", "read_bounded", "read_marker", "release_lock", "silence_stdout",
+           "take_lock", "to_csv", "write_atomically", "write_marker"]

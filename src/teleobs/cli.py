@@ -313,7 +313,7 @@ def _plot_into(d: Path, traj: Trajectory, out: Path) -> None:
     try:
         plot_run(traj, d)
         # so that `teleobs plot OUT --force` may replace them
-        write_marker(d, "plot", shlex.join(["teleobs", "plot", str(out)]))
+        write_marker(d, "plot", shlex.join(["teleobs", "plot", str(out)]), manifest=True)
     except Exception as exc:  # noqa: BLE001 - any drawing error: keep the run
         shutil.rmtree(d, ignore_errors=True)
         print(f"teleobs: warning: the figures failed ({type(exc).__name__}: "

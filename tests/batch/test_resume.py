@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 from cli_checks import one_error_line
 
+from teleobs import _files
+from teleobs._files import LOCK
 from teleobs.batch.sweep import partial_dir
 from teleobs.cli import main
 from teleobs.scenarios import dump_scenario, load_scenario
@@ -139,20 +141,37 @@ def test_force_keeps_a_partial_directory_teleobs_did_not_write(tmp_path, capsys,
     assert _tree(tmp_path) == {"s.partial": None, "s.partial/notes.txt": b"mine"}
 
 
+@pytest.mark.parametrize("owner", ["running", "another boot", "another container"])
 def test_the_partial_directory_of_a_running_sweep_is_left_alone(tmp_path, capsys,
-                                                                  monkeypatch):
+                                                                  monkeypatch, owner):
+    """A lock whose owner cannot be proven to have ended is never taken over."""
     out = tmp_path / "s"
     _interrupted(monkeypatch, ARGS, out, 1)
-    marker = partial_dir(out) / MARKER
-    marker.write_text(json.dumps({**json.loads(marker.read_text()), "pid": os.getppid()}))
+    lock = partial_dir(out) / LOCK
+    change = {"running": {}, "another boot": {"boot_id": "0" * 8 + "-other-boot"},
+              "another container": {"pid_ns": "pid:[1]"}}[owner]
+    lock.write_text(json.dumps({**_files.owner(os.getppid()), **change}))
     before = _tree(tmp_path)
     capsys.readouterr()
     with monkeypatch.context() as m:
         m.setattr(SWEEP_MODULE, "run_all", None)  # nothing may run
         for extra in (["--force"], ["--resume"]):
             assert main([*ARGS, "--out", str(out), *extra]) == 2
-            one_error_line(capsys.readouterr().err, "still running", str(os.getppid()))
+            one_error_line(capsys.readouterr().err, "still running", str(os.getppid()),
+                           f"delete {str(lock)!r}")
     assert _tree(tmp_path) == before
+
+
+def test_a_lock_whose_pid_was_reused_is_taken_over(tmp_path, capsys, monkeypatch):
+    """A live PID with another start time is another process: the sweep's owner ended."""
+    out = tmp_path / "s"
+    _interrupted(monkeypatch, ARGS, out, 1)
+    assert not (partial_dir(out) / LOCK).exists()  # an interruption releases the lock
+    stale = {**_files.owner(os.getppid())}
+    stale["pid_start"] += 1
+    (partial_dir(out) / LOCK).write_text(json.dumps(stale))
+    assert main([*ARGS, "--out", str(out), "--resume"]) == 0
+    assert (out / "runs.csv").exists() and not partial_dir(out).exists()
 
 
 def test_a_directory_created_at_out_during_the_sweep_is_not_replaced(tmp_path, capsys,

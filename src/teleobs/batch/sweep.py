@@ -27,9 +27,11 @@ from .._files import (
     Interrupted,
     Output,
     OutputError,
-    pid_alive,
+    check_lock,
     prepare_output,
     read_marker,
+    release_lock,
+    take_lock,
     to_csv,
     why,
     write_atomically,
@@ -143,7 +145,8 @@ def _open_staging(output: Output, staging: Path, record: dict[str, Any], first: 
         marker = _partial_marker(staging, here)
         if resume:
             _same_sweep(staging, record, first, here)
-            write_marker(staging, "sweep-partial", command)  # now this process's
+            take_lock(staging, here, "a sweep")  # now this process's
+            write_marker(staging, "sweep-partial", command)
             return _kept_runs(staging, keys)
         if not force:
             raise OutputError(f"{here}: {str(staging)!r} holds an interrupted sweep: --resume "
@@ -154,6 +157,7 @@ def _open_staging(output: Output, staging: Path, record: dict[str, Any], first: 
               f"{str(staging)!r} (started by: {marker.get('command') or '?'})", file=sys.stderr)
     os.mkdir(staging)
     write_marker(staging, "sweep-partial", command)
+    take_lock(staging, here, "a sweep")
     (staging / "runs").mkdir()
     write_atomically(staging / "scenario.toml", first)
     write_atomically(staging / "definition.json", json.dumps(record, sort_keys=True))
@@ -169,10 +173,7 @@ def _partial_marker(staging: Path, here: str) -> dict[str, Any]:
     if marker is None or marker["kind"] != "sweep-partial":
         raise OutputError(f"{here}: {str(staging)!r} was not written by teleobs (no {MARKER}); "
                           "remove it yourself")
-    pid = marker.get("pid")
-    if isinstance(pid, int) and pid != os.getpid() and pid_alive(pid):
-        raise OutputError(f"{here}: {str(staging)!r} belongs to a sweep that is still running "
-                          f"(process {pid})")
+    check_lock(staging, here, "a sweep")
     return marker
 
 
@@ -357,10 +358,12 @@ def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | No
         except OSError as exc:
             raise OutputError(f"{output.where}: cannot write {str(staging)!r}: {why(exc)}"
                               ) from None
+        finished = False
         try:
             with connect(cluster, jobs, quiet, warm=engine != "reference") as workers:
                 result = _run_and_write(output, staging, specs, points, definition, grid,
                                         done, jobs, quiet, workers)
+            finished = True
         except ClusterError:
             if fresh_staging and not any((staging / "runs").glob("*.json")):
                 shutil.rmtree(staging, ignore_errors=True)  # nothing ran: nothing to resume
@@ -378,6 +381,9 @@ def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | No
             raise Interrupted(f"interrupted: {kept} of {len(specs)} runs kept in "
                               f"{str(staging)!r}; the same command with --resume finishes the "
                               "sweep") from None
+        finally:
+            if not finished:  # kept for --resume: which then needs no proof this one ended
+                release_lock(staging)
         try:
             output.commit()
         finally:

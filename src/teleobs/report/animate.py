@@ -130,6 +130,7 @@ def animate(traj: Trajectory, out_dir: str | Path, formats: Sequence[str] = ("gi
     time (the last frame if it is later), at the frames' size.
     """
     formats = list(dict.fromkeys(formats))
+    traj = style.drawable(traj)
     check_request(formats, speed, fps, float(traj.t[-1]))
     times = frame_times(float(traj.t[-1]), speed, fps)
     sc = scenario_of(traj)

@@ -41,10 +41,17 @@ def load_run(run_dir: str | Path) -> Trajectory:
         raise RunDirError(f"{str(path)!r}: records no scenario (made by an older teleobs); "
                           "run it again")
     try:
-        scenario_of(traj)
+        sc = scenario_of(traj)
     except (ScenarioError, tomllib.TOMLDecodeError) as exc:
         raise RunDirError(f"{str(path)!r}: its scenario cannot be read: "
                           f"{str(exc).splitlines()[0]}") from None
+    # the figures index the signals by the scenario's joints, task axes and parameters
+    sizes = {"q_m": len(sc.robot.q0), "f_h": len(sc.operator.amplitude),
+             "theta_m_hat": len(sc.robot.theta)}
+    for name, size in sizes.items():
+        if traj.signals[name].shape[1] != size:
+            raise RunDirError(f"{str(path)!r}: not a teleobs trajectory ({name} has "
+                              f"{traj.signals[name].shape[1]} columns, its scenario {size})")
     return traj
 
 

@@ -37,7 +37,7 @@ class _Run:
     """What the drawing functions need of a run: its signals, axis names, scenario, status."""
 
     def __init__(self, traj: Trajectory):
-        self.traj = traj
+        self.traj = traj = style.drawable(traj)
         self.sc = scenario_of(traj)
         self.axes = style.axis_names(traj.scenario_toml)
         self.t = traj.t
@@ -174,6 +174,7 @@ def _paths(run: _Run) -> Any:
                         style.calm(run.t, tr.z_s[:, j], run.t_div),
                         [run.sc.environment.rest[j]] if anchor else []])
     _environment(ax, run, i, j)
+    x, y = (v[np.isfinite(v)] if np.isfinite(v).any() else np.zeros(1) for v in (x, y))
     pad = 0.1 * max(float(np.ptp(x)), float(np.ptp(y)), 1e-3)
     ax.set_xlim(x.min() - pad, x.max() + pad)
     ax.set_ylim(y.min() - pad, y.max() + pad)

@@ -6,6 +6,7 @@ Labels are mathtext (``$\\hat f_{e,x}$``), so hats and subscripts survive at any
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -15,6 +16,7 @@ import numpy as np
 
 from ..observers import OBSERVERS
 from ..scenarios.io import scenario_from_dict
+from ..simulation import Trajectory
 
 #: PNG resolution (dots per inch): at 150 dpi the 7-pt tick labels and hats stay legible
 DPI = 150
@@ -74,6 +76,18 @@ def fit_ylim(ax: Any, series: Iterable[np.ndarray], pad: float = 0.08,
     hi = max(float(s.max()) for s in finite)
     span = max(hi - lo, floor, 0.02 * max(abs(lo), abs(hi)))
     ax.set_ylim(lo - pad * span, hi + pad * span)
+
+
+#: the largest magnitude a figure draws: a value beyond it (up to ±inf) is drawn at it, so
+#: that no axis, tick or arrow computation overflows (a run at environment.stiffness = 1e300)
+DRAW_MAX = 1e100
+
+
+def drawable(traj: Trajectory) -> Trajectory:
+    """``traj`` with each float value beyond ±`DRAW_MAX` at ±`DRAW_MAX`; a NaN stays a gap."""
+    return dataclasses.replace(traj, signals={
+        k: np.clip(v, -DRAW_MAX, DRAW_MAX) if v.dtype.kind == "f" else v
+        for k, v in traj.signals.items()})
 
 
 def calm(t: np.ndarray, y: np.ndarray, t_diverged: float | None) -> np.ndarray:

@@ -10,6 +10,8 @@ saved array holds a NaN. The signals are those of `record.SIGNALS`, each an attr
 from __future__ import annotations
 
 import json
+import math
+import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -92,9 +94,12 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
-        """Read a file written by `save`."""
+        """Read a file written by `save`; `ValueError` (one line) for an archive that would
+        expand beyond `MAX_LOAD_BYTES` or whose arrays or outcome are not a trajectory's
+        (`_checked`): what a figure needs is checked here, before anything is drawn."""
+        _check_archive(path)
         with np.load(path, allow_pickle=False) as data:
-            missing = [name for name in SIGNALS if name not in data.files]
+            missing = [name for name in (*SIGNALS, "meta") if name not in data.files]
             if missing:
                 raise ValueError(f"no {', '.join(missing)}: made by an older teleobs or not by "
                                  "teleobs; run it again")
@@ -105,7 +110,8 @@ class Trajectory:
                 if key.startswith("packets/"):
                     _, direction, name = key.split("/")
                     packets.setdefault(direction, {})[name] = data[key]
-        return cls(signals=signals, packets=packets or None, **meta)
+        _check_meta(meta)
+        return cls(signals=_checked(signals), packets=packets or None, **meta)
 
     def packets_csv(self) -> str:
         """The packet logs as CSV text, one row per packet (``direction`` then
@@ -122,4 +128,70 @@ class Trajectory:
         return "\n".join(rows) + "\n"
 
 
-__all__ = ["PACKET_FIELDS", "SIGNALS", "Trajectory"]
+#: the most a trajectory.npz may expand to when read (its members' declared sizes): a run
+#: of the default `limits.max_samples` of the paper's arm writes about 2.1 GB
+MAX_LOAD_BYTES = 3_000_000_000
+_MAX_MEMBERS = 256
+#: signals a real run records finite (a diverged run stops before its first non-finite value)
+_TRUE = ("t", "q_m", "v_m", "q_s", "v_s", "z_m", "z_s", "f_h", "f_e", "tau_m", "tau_s")
+_NONE = type(None)
+#: the outcome's fields and their types (the first four are required)
+_META: dict[str, type | tuple[type, ...]] = {
+    "duration": float, "dt": float, "seed": int, "observer": str, "status": str,
+    "t_diverged": (float, _NONE), "reason": (str, _NONE), "covariance": (dict, _NONE),
+    "channel": (dict, _NONE), "engine": str, "scenario_toml": str}
+
+
+def _check_archive(path: str | Path) -> None:
+    """Refuse, before decompressing anything, an archive that would expand beyond
+    `MAX_LOAD_BYTES` (a zip bomb) or holds more members than a trajectory has."""
+    with zipfile.ZipFile(path) as zf:
+        infos = zf.infolist()
+    if len(infos) > _MAX_MEMBERS:
+        raise ValueError(f"{len(infos)} arrays, more than a trajectory holds")
+    size = sum(i.file_size for i in infos)
+    if size > MAX_LOAD_BYTES:
+        raise ValueError(f"expands to {size / 1e9:.3g} GB, more than the "
+                         f"{MAX_LOAD_BYTES / 1e9:g} GB a trajectory may take")
+
+
+def _check_meta(meta: Any) -> None:
+    if not isinstance(meta, dict) or not set(_META) >= set(meta) >= set(list(_META)[:4]):
+        raise ValueError("its outcome (meta) is not a trajectory's")
+    for key, value in meta.items():
+        kind = _META[key]
+        if type(value) is int and float in (kind if isinstance(kind, tuple) else (kind,)):
+            value = float(value)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise ValueError(f"its outcome's {key} is {value!r}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"its outcome's {key} is {value!r}")
+    if meta.get("status", "ok") not in ("ok", "unsettled", "diverged"):
+        raise ValueError(f"its outcome's status is {meta['status']!r}")
+
+
+def _checked(signals: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The signals, or `ValueError` naming the first that is not as `save`
+    writes it: numbers, one row per sample, every row as wide as its kind (`SIGNALS`: the
+    same n, m, p throughout); the time finite and increasing; each true signal finite
+    somewhere (a real run's are, up to a divergence)."""
+    rows = signals["t"].shape[0] if signals["t"].ndim == 1 else -1
+    widths: dict[str, int] = {"1": 1, "2": 2}
+    for name, (_, kind, _) in SIGNALS.items():
+        a = signals[name]
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"{name} holds {a.dtype} values, not numbers")
+        shape = (rows,) if kind == "1" else (rows, widths.setdefault(
+            kind, a.shape[1] if a.ndim == 2 and a.shape[1] > 0 else -1))
+        if a.shape != shape or rows < 0:
+            raise ValueError(f"{name} has shape {a.shape}, not {shape} (as t and the other "
+                             "signals)")
+        if name in _TRUE and rows and not np.isfinite(a).any():
+            raise ValueError(f"{name} has no finite value")
+    t = signals["t"]
+    if not np.isfinite(t).all() or (t.size > 1 and not (np.diff(t) > 0).all()):
+        raise ValueError("t is not a finite, increasing time")
+    return signals
+
+
+__all__ = ["MAX_LOAD_BYTES", "PACKET_FIELDS", "SIGNALS", "Trajectory"]
