@@ -82,6 +82,18 @@ def test_force_replaces_a_run_with_the_plots_teleobs_drew_into_it(work, capsys):
     assert not (work / "r1" / "plots").exists()
 
 
+def test_force_replaces_a_run_whose_plots_were_drawn_again(work):
+    with files.atomic_dir(work / "r1", kind="run") as tmp:  # as `teleobs run --plot`
+        (tmp / "plots").mkdir()
+        (tmp / "plots" / "a.png").write_bytes(b"png")
+        files.write_marker(tmp / "plots", "plot", "teleobs plot r1", manifest=True)
+    with files.atomic_dir(work / "r1" / "plots", force=True, kind="plot") as tmp:
+        (tmp / "b.png").write_bytes(b"png")  # `teleobs plot r1 --force`, another figure
+    with files.atomic_dir(work / "r1", force=True, kind="run") as tmp:
+        (tmp / "c.txt").write_text("new")
+    assert sorted(p.name for p in (work / "r1").iterdir()) == [files.MARKER, "c.txt"]
+
+
 def test_force_refuses_a_marker_without_a_manifest(work, capsys, no_simulation):
     (work / "old").mkdir()
     (work / "old" / files.MARKER).write_text(json.dumps({"kind": "run"}))

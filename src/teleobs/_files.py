@@ -259,9 +259,9 @@ def _first_foreign(d: Path, rel: str, listed: set[str]) -> str | None:
     for entry in sorted(os.scandir(d), key=lambda e: e.name):
         path, full = f"{rel}{entry.name}", Path(entry.path)
         if entry.is_dir(follow_symlinks=False):
-            if f"{path}/" in listed:
+            if f"{path}/" in listed:  # a plot drawn again since is teleobs's as well
                 found = _first_foreign(full, f"{path}/", listed)
-                if found is not None:
+                if found is not None and not _drawn_by_teleobs(full):
                     return found
             elif not (_ended_temporary(entry.name) or _drawn_by_teleobs(full)):
                 return path
