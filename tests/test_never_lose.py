@@ -273,3 +273,9 @@ def test_huge_and_missing_values_are_drawn(tmp_path, capsys, saved):
     assert main(["animate", str(d), "--fps", "5"]) == 0
     assert main(["plot", str(d)]) == 0
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_a_run_directory_named_too_long_is_one_line(tmp_path, capsys):
+    for command in ("plot", "animate"):
+        assert main([command, str(tmp_path / ("r" * 300))]) == 2
+        one_error_line(capsys.readouterr().err, "File name too long")

@@ -3,6 +3,8 @@ one line saying what is wrong, for `teleobs plot` and `teleobs animate`."""
 
 from __future__ import annotations
 
+import errno
+import os
 import tomllib
 import zipfile
 from pathlib import Path
@@ -20,10 +22,15 @@ def load_run(run_dir: str | Path) -> Trajectory:
     """The trajectory of a run directory (``RUN_DIR/trajectory.npz``), or `RunDirError`
     naming the path: a missing directory or file, or one that `Trajectory.load` cannot read."""
     d = Path(run_dir)
+    path = d / "trajectory.npz"
+    try:
+        os.stat(path)
+    except OSError as exc:  # e.g. a name too long: the system's reason, on one line
+        if exc.errno not in (errno.ENOENT, errno.ENOTDIR):
+            raise RunDirError(f"{str(path)!r}: cannot be read: {exc.strerror}") from None
     if not d.is_dir():
         what = "is not a directory" if d.exists() else "no such run directory"
         raise RunDirError(f"{str(d)!r}: {what} (a directory made by `teleobs run --out`)")
-    path = d / "trajectory.npz"
     if not path.is_file():
         raise RunDirError(f"{str(path)!r}: "
                           f"{'is not a regular file' if path.exists() else 'not found'}"
