@@ -3,6 +3,8 @@ one line saying what is wrong, for `teleobs plot` and `teleobs animate`."""
 
 from __future__ import annotations
 
+import errno
+import os
 import tomllib
 import zipfile
 from pathlib import Path
@@ -20,10 +22,15 @@ def load_run(run_dir: str | Path) -> Trajectory:
     """The trajectory of a run directory (``RUN_DIR/trajectory.npz``), or `RunDirError`
     naming the path: a missing directory or file, or one that `Trajectory.load` cannot read."""
     d = Path(run_dir)
+    path = d / "trajectory.npz"
+    try:
+        os.stat(path)
+    except OSError as exc:  # e.g. a name too long: the system's reason, on one line
+        if exc.errno not in (errno.ENOENT, errno.ENOTDIR):
+            raise RunDirError(f"{str(path)!r}: cannot be read: {exc.strerror}") from None
     if not d.is_dir():
         what = "is not a directory" if d.exists() else "no such run directory"
         raise RunDirError(f"{str(d)!r}: {what} (a directory made by `teleobs run --out`)")
-    path = d / "trajectory.npz"
     if not path.is_file():
         raise RunDirError(f"{str(path)!r}: "
                           f"{'is not a regular file' if path.exists() else 'not found'}"
@@ -41,10 +48,17 @@ def load_run(run_dir: str | Path) -> Trajectory:
         raise RunDirError(f"{str(path)!r}: records no scenario (made by an older teleobs); "
                           "run it again")
     try:
-        scenario_of(traj)
+        sc = scenario_of(traj)
     except (ScenarioError, tomllib.TOMLDecodeError) as exc:
         raise RunDirError(f"{str(path)!r}: its scenario cannot be read: "
                           f"{str(exc).splitlines()[0]}") from None
+    # the figures index the signals by the scenario's joints, task axes and parameters
+    sizes = {"q_m": len(sc.robot.q0), "f_h": len(sc.operator.amplitude),
+             "theta_m_hat": len(sc.robot.theta)}
+    for name, size in sizes.items():
+        if traj.signals[name].shape[1] != size:
+            raise RunDirError(f"{str(path)!r}: not a teleobs trajectory ({name} has "
+                              f"{traj.signals[name].shape[1]} columns, its scenario {size})")
     return traj
 
 
