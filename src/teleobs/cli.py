@@ -44,8 +44,8 @@ from .report.rundir import RunDirError
 from .scenarios import (
     ScenarioError,
     dump_scenario,
+    group_overrides,
     load_scenario,
-    parse_override,
     preset_ids,
     scenario_keys,
 )
@@ -242,15 +242,15 @@ def cmd_show(scenario: str) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """Validate everything (the scenario, then the output location), simulate, then write the
     output directory in one move."""
-    overrides: dict[str, Any] = {}
-    for text in args.sets:
-        key, value = parse_override(text)
-        overrides[key] = value
-    if args.observer is not None:
-        overrides["observer"] = args.observer
-    if args.seed is not None:
-        overrides["seed"] = args.seed
-    sc = load_scenario(args.scenario, overrides)
+    values = group_overrides(args.sets)
+    for flag in ("observer", "seed"):
+        _one_way(values, flag, getattr(args, flag))
+    for key, given in values.items():
+        other = [v for v in given if _differ(v, given[0])]
+        if other:
+            raise ScenarioError(f"{key} = {_shown(other[0])}: given before as {_shown(given[0])} "
+                                "(--set twice); give the key once")
+    sc = load_scenario(args.scenario, {k: v[0] for k, v in values.items()})
     engine = choose(sc, args.engine)  # before the output exists: a refusal writes nothing
     from ._progress import RunProgress
 
@@ -265,6 +265,25 @@ def cmd_run(args: argparse.Namespace) -> int:
     _summary(sc.name, traj, metrics, output.path)
     print(f"teleobs: engine {traj.engine}", file=sys.stderr, flush=True)
     return 0
+
+
+def _one_way(values: dict[str, list[Any]], key: str, flag: Any) -> None:
+    """Fold ``--KEY flag`` into the ``--set`` values; refuse the two ways with two values."""
+    if flag is None:
+        return
+    other = [v for v in values.get(key, []) if _differ(v, flag)]
+    if other:
+        raise ScenarioError(f"{key} = {_shown(other[0])} (--set) and {_shown(flag)} (--{key}): "
+                            "two values for one key; give it once")
+    values[key] = [flag]
+
+
+def _shown(value: Any) -> str:
+    return repr(value) if isinstance(value, str) else json.dumps(value)
+
+
+def _differ(a: Any, b: Any) -> bool:
+    return a != b and _shown(a) != _shown(b)  # NaN twice is one value
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -310,15 +329,16 @@ def _plot_into(d: Path, traj: Trajectory, out: Path) -> None:
     from .report.runplot import plot_run
 
     d.mkdir()
+    again = shlex.join(["teleobs", "plot", str(out)])
     try:
         plot_run(traj, d)
         # so that `teleobs plot OUT --force` may replace them
-        write_marker(d, "plot", shlex.join(["teleobs", "plot", str(out)]))
+        write_marker(d, "plot", again)
     except Exception as exc:  # noqa: BLE001 - any drawing error: keep the run
         shutil.rmtree(d, ignore_errors=True)
         print(f"teleobs: warning: the figures failed ({type(exc).__name__}: "
               f"{str(exc).splitlines()[0] if str(exc) else ''}); the run is saved; draw them "
-              f"with `teleobs plot {out}`", file=sys.stderr)
+              f"with `{again}`", file=sys.stderr)
 
 
 def _write_atomically(output: Output, traj: Trajectory, scenario_toml: str,
@@ -376,12 +396,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .batch import sweep
     from .batch.sweep import SweepError
 
-    values: dict[str, list[Any]] = {}
-    for text in args.sets:
-        key, value = parse_override(text)
-        values.setdefault(key, []).append(value)
-    if args.observer is not None:
-        values["observer"] = [args.observer]
+    values = group_overrides(args.sets)
+    if args.observer is not None and len(values.get("observer", [args.observer])) > 1:
+        return _fail(f"--observer {args.observer}: with --set observer given too; a grid over "
+                     "observers is --set observer=A --set observer=B alone")
+    _one_way(values, "observer", args.observer)
     fixed = {k: v[0] for k, v in values.items() if len(v) == 1}
     grid = {k: v for k, v in values.items() if len(v) > 1}
     try:
@@ -403,12 +422,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Re-create the paper's study into ``--out``."""
+    from .batch.sweep import SweepError
     from .report.reproduce import reproduce
 
     start = time.monotonic()
-    result = reproduce(args.out, seeds=args.seeds, jobs=args.jobs, duration=args.duration,
-                       force=args.force, engine=args.engine, command=_command_line(args),
-                       cluster=args.cluster)
+    try:
+        result = reproduce(args.out, seeds=args.seeds, jobs=args.jobs, duration=args.duration,
+                           force=args.force, engine=args.engine,
+                           command=_command_line(args), cluster=args.cluster)
+    except SweepError as exc:
+        return _fail(str(exc))
     print(f"{result['passed']} of {len(result['claims'])} claims pass (runs "
           f"{result['seconds']:.0f} s, everything with the figures "
           f"{time.monotonic() - start:.0f} s):")

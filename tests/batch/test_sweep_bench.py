@@ -24,7 +24,8 @@ def test_sweep_writes_one_row_per_run_and_a_summary(tmp_path):
     runs = _rows(out / "runs.csv")
     assert len(runs) == 6
     assert sorted({r["seed"] for r in runs}) == ["0", "1", "2"]
-    assert {r["environment.stiffness"] for r in runs} == {"5", "8"}
+    # as the scenario holds them (a float key)
+    assert {r["environment.stiffness"] for r in runs} == {"5.0", "8.0"}
     assert all("--seed" in r["command"] and "environment.stiffness" in r["command"]
                for r in runs)
     summary = _rows(out / "summary.csv")

@@ -6,21 +6,37 @@ Each `RunSpec` is complete: preset, observer, seed and overrides; a run is re-ru
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import math
 import multiprocessing
 import os
+import re
+import shlex
 import time
+import tomllib
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 from .. import _signals
+from .._files import human_bytes
 from .._progress import ProgressBar, RunProgress
 from ..metrics import compute_metrics
-from ..scenarios import Scenario, load_scenario, scenario_from_dict, scenario_to_dict
+from ..scenarios import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_from_dict,
+    scenario_to_dict,
+)
+from ..scenarios import io as scenario_io
 from ..simulation import Trajectory, simulate
 from ..simulation.engines import choose
 from .cluster import Cluster
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -41,11 +57,15 @@ class RunSpec:
         return f"{self.preset} {self.observer} seed={self.seed} {extra}".strip()
 
     def command(self) -> str:
-        """The command line that re-runs this one alone."""
-        sets = " ".join(f"--set {k}={_cli_value(v)}" for k, v in self.changes)
-        engine = "" if self.engine == "auto" else f"--engine {self.engine}"
-        return (f"teleobs run {self.preset} --observer {self.observer} --seed {self.seed} "
-                f"{sets} {engine} --out DIR").replace("  ", " ").replace("  ", " ")
+        """The command line that re-runs this one alone, quoted for a POSIX shell (a value
+        with a space or a ``;`` stays one argument)."""
+        parts = ["teleobs", "run", self.preset, "--observer", self.observer,
+                 "--seed", str(self.seed)]
+        for k, v in self.changes:
+            parts += ["--set", f"{k}={_cli_value(v)}"]
+        if self.engine != "auto":
+            parts += ["--engine", self.engine]
+        return shlex.join([*parts, "--out", "DIR"])
 
 
 @dataclass(frozen=True)
@@ -59,9 +79,28 @@ class RunResult:
 
 
 def _cli_value(v: Any) -> str:
+    """``v`` as ``--set`` reads it back (`parse_override`): TOML, a plain word bare."""
+    if isinstance(v, str):
+        try:
+            tomllib.loads(f"v = {v}")
+        except tomllib.TOMLDecodeError:
+            if re.fullmatch(r"[A-Za-z0-9_./-]+", v):
+                return v  # e.g. rk4, paper/nominal: read back as this text
+        return json.dumps(v, ensure_ascii=False)  # a TOML basic string
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float) and not math.isfinite(v):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
     if isinstance(v, list | tuple):
-        return "[" + ",".join(str(x) for x in v) + "]"
-    return str(v)
+        return "[" + ", ".join(_cli_value(x) if not isinstance(x, str) else json.dumps(x)
+                               for x in v) + "]"
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def _setting(spec: RunSpec) -> str:
+    """What a spec's scenario depends on apart from the seed, hashable (a value may be a
+    list)."""
+    return json.dumps([spec.preset, spec.observer, spec.engine, spec.changes])
 
 
 def _scenario(spec: RunSpec) -> Scenario:
@@ -92,15 +131,21 @@ Resolved = tuple[RunSpec, dict[str, Any], str]
 def resolve(specs: list[RunSpec]) -> list[Resolved]:
     """Each spec with its resolved scenario and engine (loaded once per setting: only the
     seed differs between the seeds of a setting)."""
-    seen: dict[tuple[str, str, str, tuple[tuple[str, Any], ...]], tuple[dict, str]] = {}
+    settings = _per_setting(specs, lambda spec, sc: (scenario_to_dict(sc),
+                                                     choose(sc, spec.engine).name))
+    return [(spec, {**data, "seed": spec.seed}, engine)
+            for spec, (data, engine) in zip(specs, settings, strict=True)]
+
+
+def _per_setting(specs: list[RunSpec], of: Callable[[RunSpec, Scenario], T]) -> list[T]:
+    """``of(spec, scenario)`` for each spec, computed once per setting (`_setting`)."""
+    seen: dict[str, T] = {}
     out = []
     for spec in specs:
-        key = (spec.preset, spec.observer, spec.engine, spec.changes)
+        key = _setting(spec)
         if key not in seen:
-            sc = _scenario(spec)
-            seen[key] = (scenario_to_dict(sc), choose(sc, spec.engine).name)
-        data, engine = seen[key]
-        out.append((spec, {**data, "seed": spec.seed}, engine))
+            seen[key] = of(spec, _scenario(spec))
+        out.append(seen[key])
     return out
 
 
@@ -117,17 +162,26 @@ def durations(specs: list[RunSpec]) -> list[float]:
 
 def _lengths(specs: list[RunSpec]) -> list[tuple[float, float]]:
     """Each spec's simulated duration (s) and samples per simulated second (``1 / dt``: a run
-    at 0.1 ms is ten times the work of one at 1 ms); the seed changes neither, so one scenario
-    is loaded per other setting."""
-    seen: dict[tuple[str, str, tuple[tuple[str, Any], ...]], tuple[float, float]] = {}
-    out = []
-    for spec in specs:
-        key = (spec.preset, spec.observer, spec.changes)
-        if key not in seen:
-            sc = _scenario(spec)
-            seen[key] = (float(sc.duration), 1.0 / float(sc.dt))
-        out.append(seen[key])
-    return out
+    at 0.1 ms is ten times the work of one at 1 ms)."""
+    return _per_setting(specs, lambda _, sc: (float(sc.duration), 1.0 / float(sc.dt)))
+
+
+def check_memory(needs: Sequence[float], jobs: int | None) -> None:
+    """Refuse, before anything runs, runs (``needs``: each one's memory, `estimate_run`) that
+    need more memory, as many at a time as run here in parallel (``jobs``, default all
+    cores), than this machine has (`ScenarioError`); a run alone is checked when its scenario
+    loads (`check_resources`)."""
+    total = scenario_io._physical_memory()
+    n = min(jobs or available_cores(), len(needs))
+    if total is None or n < 2:
+        return
+    largest = sorted(needs, reverse=True)[:n]
+    if sum(largest) > total:
+        flag = f"--jobs {jobs}" if jobs else f"--jobs (default: all {n} cores)"
+        raise ScenarioError(f"{flag}: {n} runs at a time need about "
+                            f"{human_bytes(sum(largest))} of memory (the largest "
+                            f"{human_bytes(largest[0])}), more than this machine's "
+                            f"{human_bytes(total)}; fewer --jobs run fewer at a time")
 
 
 #: in a worker process of `run_all`: the simulated time each run has reached, by the spec's
@@ -307,10 +361,13 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
             for i, res, error in arriving:
                 take(i, res if error is None else error)
         return ended()
-    if specs and any(s.engine != "reference" for s in specs):
-        # compile (or load from the cache) once here: forked workers inherit it
-        execute(RunSpec(specs[0].preset, specs[0].observer, 0, (("duration", 0.002),)),
-                (lambda t: redraw("")) if ticker else None)
+    compiled = [s for s in specs if s.engine != "reference"]
+    if compiled:
+        # compile (or load from the cache) once here, forked workers inherit it: two samples
+        # of a run's own scenario (the scenario file alone may need the run's overrides)
+        sc = _scenario(compiled[0])
+        _run(compiled[0], dataclasses.replace(sc, duration=2 * sc.dt), compiled[0].engine,
+             (lambda t: redraw("")) if ticker else None)
     if jobs == 1:
         for i, spec in enumerate(specs):
             report = None
@@ -349,4 +406,4 @@ def run_all(specs: Iterable[RunSpec], jobs: int | None = None,
 
 
 __all__ = ["ProgressBar", "RunProgress", "RunResult", "RunSpec", "RunsFailed", "available_cores",
-           "durations", "execute", "fork_map", "guarded", "run_all"]
+           "check_memory", "durations", "execute", "fork_map", "guarded", "run_all"]

@@ -36,10 +36,18 @@ from .._files import (
     write_marker,
 )
 from ..metrics import ERRORS, finite_or_none
-from ..scenarios import dump_scenario, load_scenario
+from ..scenarios import Scenario, dump_scenario, estimate_run, load_scenario, scenario_to_dict
 from ..simulation.engines import EngineError, choose
 from .cluster import Cluster, ClusterError, ClusterLost, check_address, connect
-from .jobs import ProgressBar, RunResult, RunsFailed, RunSpec, available_cores, run_all
+from .jobs import (
+    ProgressBar,
+    RunResult,
+    RunsFailed,
+    RunSpec,
+    available_cores,
+    check_memory,
+    run_all,
+)
 from .stats import get, summarise
 
 WINDOWS = ("whole", "second_half")
@@ -107,11 +115,14 @@ def check_size(seeds: int, grid: dict[str, list[Any]]) -> int:
 
 
 def _specs(scenario: str, points: list[dict[str, Any]], seeds: int,
-           engine: str) -> tuple[list[tuple[int, RunSpec]], list[str], str]:
+           engine: str) -> tuple[list[tuple[int, RunSpec]], list[str], str,
+                                 list[dict[str, Any]], dict[str, str], list[float]]:
     """Every run, validating every point before any starts; a hash of each point's resolved
-    scenario and point 0's whole TOML (what `--resume` compares)."""
+    scenario, point 0's whole TOML and the files the points read (what `--resume` compares);
+    the points with each value as the scenario holds it (``2`` of a float key is ``2.0``, a
+    URDF's path absolute); each run's memory."""
     specs: list[tuple[int, RunSpec]] = []
-    hashes, first = [], ""
+    hashes, first, resolved, files, needs = [], "", [], {}, []
     for i, point in enumerate(points):
         sc = load_scenario(scenario, point)
         try:
@@ -121,16 +132,49 @@ def _specs(scenario: str, points: list[dict[str, Any]], seeds: int,
         toml = dump_scenario(sc)
         first = first or toml
         hashes.append(hashlib.sha256(toml.encode()).hexdigest())
+        files.update(_files_read(sc))
+        flat = _flat(scenario_to_dict(sc))
+        point = {k: flat.get(k, v) for k, v in point.items()}
+        resolved.append(point)
+        needs += [estimate_run(sc).memory_bytes] * seeds
         changes = tuple((k, v) for k, v in point.items() if k not in ("observer", "seed"))
         specs.extend((i, RunSpec(scenario, sc.observer, seed, changes, engine=engine))
                      for seed in range(seeds))
-    return specs, hashes, first
+    return specs, hashes, first, resolved, files, needs
 
 
-def _record(definition: dict[str, Any], hashes: list[str]) -> dict[str, Any]:
-    """What DIR.partial/definition.json holds: the sweep, teleobs's version and a hash of
-    every point's resolved scenario (point 0's whole TOML is kept beside it)."""
-    return {"definition": definition, "teleobs": __version__, "resolved": hashes}
+def _files_read(sc: Scenario) -> dict[str, str]:
+    """The files a scenario reads (its URDF), by path, with the SHA-256 of their content."""
+    if sc.robot.kind != "urdf" or not sc.robot.urdf:
+        return {}
+    try:
+        return {sc.robot.urdf: hashlib.sha256(Path(sc.robot.urdf).read_bytes()).hexdigest()}
+    except OSError as exc:
+        raise SweepError(f"robot.urdf = {sc.robot.urdf!r}: cannot be read: {why(exc)}"
+                         ) from None
+
+
+def _normalised(fixed: dict[str, Any], grid: dict[str, list[Any]], points: list[dict[str, Any]],
+                resolved: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, list[Any]]]:
+    """The fixed and grid values as the scenario holds them (`_specs`); two values of an
+    axis that are the same value (``2`` and ``2.0``) are refused."""
+    held: dict[str, dict[str, Any]] = {k: {} for k in grid}
+    for given, now in zip(points, resolved, strict=True):
+        for k in grid:
+            held[k][json.dumps(given[k], sort_keys=True)] = now[k]
+    new_grid = {k: [held[k][json.dumps(v, sort_keys=True)] for v in values]
+                for k, values in grid.items()}
+    check_size(1, new_grid)
+    return {k: resolved[0][k] for k in fixed}, new_grid
+
+
+def _record(definition: dict[str, Any], hashes: list[str],
+            files: dict[str, str]) -> dict[str, Any]:
+    """What DIR.partial/definition.json holds: the sweep, teleobs's version, a hash of every
+    point's resolved scenario (point 0's whole TOML is kept beside it) and of every file the
+    points read (`_files_read`)."""
+    return {"definition": definition, "teleobs": __version__, "resolved": hashes,
+            "files": files}
 
 
 def _open_staging(output: Output, staging: Path, record: dict[str, Any], first: str,
@@ -198,6 +242,12 @@ def _same_sweep(staging: Path, record: dict[str, Any], first: str, here: str) ->
         raise OutputError(f"{here}: {str(staging)!r} holds a different sweep (teleobs "
                           f"{kept.get('teleobs')} there, {record['teleobs']} now); --force "
                           "starts this one afresh")
+    kept_files = kept.get("files") if isinstance(kept.get("files"), dict) else {}
+    for path, digest in record["files"].items():
+        if kept_files.get(path) != digest:
+            raise OutputError(f"{here}: {str(staging)!r} holds a different sweep: robot.urdf = "
+                              f"{path!r} changed since the interruption (its content differs); "
+                              "--force starts this one afresh")
     if kept.get("resolved") != record["resolved"]:
         raise OutputError(f"{here}: {str(staging)!r} holds a different sweep: "
                           f"{_resolved_change(staging, kept, record, first)}; --force "
@@ -343,23 +393,30 @@ def sweep(scenario: str, seeds: int, out: str | Path, fixed: dict[str, Any] | No
     fixed, grid = dict(fixed or {}), dict(grid or {})
     if cluster is not None:
         check_address(cluster, jobs)
+    if "seed" in fixed or "seed" in grid:
+        given = [fixed["seed"]] if "seed" in fixed else grid["seed"]
+        raise SweepError(f"--set seed = {', '.join(map(str, given))}: a sweep runs seeds 0 … "
+                         "N−1, N given by --seeds (`teleobs run --seed` runs one seed)")
     check_size(seeds, grid)
     points = grid_points(fixed, grid)
-    specs, hashes, first = _specs(scenario, points, seeds, engine)
+    specs, hashes, first, resolved, files, needs = _specs(scenario, points, seeds, engine)
+    fixed, grid = _normalised(fixed, grid, points, resolved)
+    if cluster in (None, "local"):  # the runs share this machine's memory
+        check_memory(needs, jobs)
     definition = finite_or_none({"scenario": scenario, "seeds": seeds, "fixed": fixed,
                                  "grid": grid, "engine": engine})
     with prepare_output(out, force, "sweep", command) as output:
         staging = partial_dir(output.real)
         fresh_staging = not os.path.lexists(staging) or force
         try:
-            done = _open_staging(output, staging, _record(definition, hashes), first,
+            done = _open_staging(output, staging, _record(definition, hashes, files), first,
                                  resume, force, command, {s.key for _, s in specs})
         except OSError as exc:
             raise OutputError(f"{output.where}: cannot write {str(staging)!r}: {why(exc)}"
                               ) from None
         try:
             with connect(cluster, jobs, quiet, warm=engine != "reference") as workers:
-                result = _run_and_write(output, staging, specs, points, definition, grid,
+                result = _run_and_write(output, staging, specs, resolved, definition, grid,
                                         done, jobs, quiet, workers)
         except ClusterError:
             if fresh_staging and not any((staging / "runs").glob("*.json")):
@@ -425,7 +482,7 @@ def _run_and_write(output: Output, staging: Path, specs: list[tuple[int, RunSpec
         (tmp / "sweep.json").write_text(json.dumps(finite_or_none({
             **definition, "runs": len(specs), "resumed": len(done),
             "seconds": round(seconds, 3),
-            "workers": cluster.describe() if cluster else f"{_pool_size(jobs, todo)} processes"}),
+            "workers": cluster.describe() if cluster else _processes(_pool_size(jobs, todo))}),
             indent=2) + "\n")
     return {"runs": len(specs), "points": len(points), "seconds": seconds,
             "resumed": len(done), "summary": summary_rows, "summary_md": summary_md}
@@ -433,6 +490,10 @@ def _run_and_write(output: Output, staging: Path, specs: list[tuple[int, RunSpec
 
 def _pool_size(jobs: int | None, todo: list[RunSpec]) -> int:
     return min(jobs or available_cores(), max(len(todo), 1))
+
+
+def _processes(n: int) -> str:
+    return f"{n} process{'' if n == 1 else 'es'}"
 
 
 def _record_failures(staging: Path, todo: list[RunSpec], exc: RunsFailed) -> None:

@@ -29,6 +29,7 @@ import numpy as np
 
 from ..batch.jobs import fork_map
 from ..batch.stats import summarise
+from ..batch.sweep import MAX_RUNS
 from ..observers import OBSERVERS
 from ..scenarios import Scenario, load_scenario
 from ..simulation import simulate
@@ -74,6 +75,8 @@ def plan(seeds: int = 10, observers: Sequence[str] | None = None, quick: bool = 
         raise ValueError(f"--observers: {twice[0]!r} is named twice")
     if seeds < 2:
         raise ValueError(f"--seeds = {seeds}: at least 2 are needed for an interval")
+    if seeds > MAX_RUNS:
+        raise ValueError(f"--seeds = {seeds}: more than the {MAX_RUNS} runs a study may hold")
     return Plan(observers=obs, seeds=min(seeds, 2) if quick else seeds,
                 closed_duration=2.0 if quick else None)
 

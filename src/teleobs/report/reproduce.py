@@ -36,10 +36,11 @@ from typing import Any
 from .. import __version__
 from .._files import prepare_output, to_csv
 from ..batch.cluster import Cluster, check_address, connect
-from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
+from ..batch.jobs import ProgressBar, RunResult, RunSpec, check_memory, run_all
+from ..batch.sweep import MAX_RUNS, SweepError
 from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
-from ..scenarios import load_scenario
+from ..scenarios import ScenarioError, estimate_run, load_scenario
 from ..simulation.engines import choose
 from . import delay, figures, forcelaw, runplot
 from .animate import animate
@@ -104,7 +105,10 @@ def reproduce(out: str | Path, seeds: int = 10, jobs: int | None = None,
     start = time.perf_counter()
     if cluster is not None:
         check_address(cluster, jobs)
+    if seeds > MAX_RUNS:  # before a plan of that many runs is made
+        raise SweepError(f"--seeds = {seeds}: more than the {MAX_RUNS} runs a study may hold")
     specs = plan(seeds, duration, engine)
+    _check(specs, seeds, duration, jobs, cluster)
     with prepare_output(out, force, "reproduce", command) as output, \
             connect(cluster, jobs, quiet, warm=engine != "reference") as workers:
         progress = None if quiet else ProgressBar("reproduce")
@@ -115,6 +119,31 @@ def reproduce(out: str | Path, seeds: int = 10, jobs: int | None = None,
                      _forcelaw_study(tmp, duration, jobs, quiet, workers)]
             claims = _write(tmp, specs, results, seeds, duration, seconds, jobs, quiet, extra)
     return claims
+
+
+def _check(specs: list[RunSpec], seeds: int, duration: float, jobs: int | None,
+           cluster: str | None) -> None:
+    """Before anything is written: the number of runs (a sweep's cap), every run's scenario
+    (a run of another length than ``--duration`` named with it) and their memory together."""
+    if len(specs) > MAX_RUNS:
+        raise SweepError(f"--seeds = {seeds}: {len(specs)} runs, more than the {MAX_RUNS} a "
+                         "study may hold")
+    need: dict[tuple, float] = {}
+    for spec in specs:
+        setting = (spec.preset, spec.observer, spec.changes)
+        if setting in need:
+            continue
+        try:
+            sc = load_scenario(spec.preset, {**dict(spec.changes), "observer": spec.observer})
+        except ScenarioError as exc:
+            length = dict(spec.changes).get("duration", duration)
+            if length == duration:
+                raise
+            raise ScenarioError(f"--duration = {duration:g}: the {spec.preset} run lasts "
+                                f"{length / duration:g} × that: {exc}") from None
+        need[setting] = estimate_run(sc).memory_bytes
+    if cluster in (None, "local"):  # the runs share this machine's memory
+        check_memory([need[(s.preset, s.observer, s.changes)] for s in specs], jobs)
 
 
 def _delay_study(d: Path, seeds: int, duration: float, jobs: int | None,

@@ -7,6 +7,7 @@ from .io import (
     check_resources,
     dump_scenario,
     estimate_run,
+    group_overrides,
     load_scenario,
     override,
     parse_override,
@@ -18,5 +19,5 @@ from .io import (
 )
 
 __all__ = ["RunEstimate", "Scenario", "ScenarioError", "check_resources", "dump_scenario",
-           "estimate_run", "load_scenario", "override", "parse_override", "preset_ids",
-           "preset_path", "scenario_from_dict", "scenario_keys", "scenario_to_dict"]
+           "estimate_run", "group_overrides", "load_scenario", "override", "parse_override",
+           "preset_ids", "preset_path", "scenario_from_dict", "scenario_keys", "scenario_to_dict"]

@@ -162,6 +162,7 @@ def scenario_from_dict(data: dict[str, Any], overrides: dict[str, Any] | None = 
     for key, value in overrides.items():
         _set_dotted(data, key, value)
     _reject_unknown(data, Scenario, "")
+    _absolute_urdf(data)
     _apply_profile(data)
     robot_data = data.get("robot", {})
     sc = _build(Scenario, data, "", _robot_dimensions(robot_data if isinstance(robot_data, dict)
@@ -169,6 +170,17 @@ def scenario_from_dict(data: dict[str, Any], overrides: dict[str, Any] | None = 
     _cross_check(sc)
     check_resources(sc)
     return sc
+
+
+def _absolute_urdf(data: dict[str, Any]) -> None:
+    """A relative ``robot.urdf`` is read from the working directory: held absolute, so that
+    the scenario.toml a run writes re-runs from anywhere (a bad value is left to the checks)."""
+    robot = data.get("robot")
+    if not (isinstance(robot, dict) and robot.get("kind") == "urdf"):
+        return
+    path = robot.get("urdf")
+    if isinstance(path, str) and path and bad_character(path) is None:
+        robot["urdf"] = os.path.abspath(path)
 
 
 def _apply_profile(data: dict[str, Any]) -> None:
@@ -505,6 +517,24 @@ def parse_override(text: str) -> tuple[str, Any]:
                             "--set holds one KEY=VALUE)")
     _check_key(key, doc["v"])
     return key, doc["v"]
+
+
+def group_overrides(texts: list[str]) -> dict[str, list[Any]]:
+    """Each key's ``--set`` values in the order given (`parse_override`). A key inside another
+    key given (``robot.q0`` and ``robot``) is refused by name: one would silently replace the
+    other, whichever came last."""
+    values: dict[str, list[Any]] = {}
+    for text in texts:
+        key, value = parse_override(text)
+        values.setdefault(key, []).append(value)
+    for key in values:
+        parts = key.split(".")
+        for i in range(1, len(parts)):
+            outer = ".".join(parts[:i])
+            if outer in values:
+                raise ScenarioError(f"{_key_text(key)} = {_show(values[key][0])}: given also "
+                                    f"within --set {_key_text(outer)} = ...; give it one way")
+    return values
 
 
 def bad_character(text: str) -> str | None:
