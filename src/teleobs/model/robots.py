@@ -1,9 +1,11 @@
 """Robot descriptions: the shipped URDFs (Panda, UR5), any URDF file, and the paper's arm.
 
 `load_urdf` reads kinematics and inertias only (no meshes). The Panda's two finger joints are
-locked at 0, leaving its 7 arm joints. A URDF file is read with a size limit and its joint
-elements counted before Pinocchio parses it (Pinocchio recurses along the kinematic chain and
-crashed on a chain of 4,000 joints); an arm has at most `MAX_JOINTS` joints, all revolute.
+locked at 0, leaving its 7 arm joints (in a copy of its file given as ``robot.urdf`` too). A
+URDF file is read with a size limit and its joint elements counted before Pinocchio parses it
+(Pinocchio recurses along the kinematic chain and crashed on a chain of 4,000 joints); an arm
+has at most `MAX_JOINTS` joints, all revolute, with physical inertial data
+(`model.inertial`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ import numpy as np
 import pinocchio as pin
 
 from .._files import read_bounded  # one bounded reader for every user file
+from .inertial import inertial_problem
+from .inertial import short_name as _short
 from .registry import SHIPPED as ROBOTS  # name -> (file, tool frame, joints locked at 0)
 
 #: a URDF file is read up to this size (the shipped Panda's is 20 kB)
@@ -79,13 +83,20 @@ def load_urdf(path: str | Path, locked: tuple[str, ...] = ()) -> pin.Model:
 def _model_from_xml(text: str) -> pin.Model:
     """Pinocchio's model of a URDF text; its parser's complaints (printed by C++ on the
     process's stderr) become the message of a `RobotError`."""
+    model: pin.Model | None = None
+    error = ""
     with _stderr_captured() as captured:
         try:
-            return pin.buildModelFromXML(text)
+            model = pin.buildModelFromXML(text)
         except Exception as exc:  # noqa: BLE001 - Pinocchio raises ValueError or RuntimeError
             error = str(exc).strip() or type(exc).__name__
-            lines = [line.strip() for line in captured() if line.strip().startswith("Error:")]
-    why = lines[0].removeprefix("Error:").strip() if lines else error.splitlines()[0]
+        lines = [line.strip().removeprefix("Error:").strip() for line in captured()
+                 if line.strip().startswith("Error:")]
+    if model is not None and not lines:
+        return model
+    # a model built despite an error (urdfdom drops an inertial element with a mass of nan):
+    # the error and the element it cost
+    why = "; ".join(lines[:1 if model is None else 2]) if lines else error.splitlines()[0]
     raise RobotError("robot.urdf", f"not a URDF Pinocchio can read: {why}")
 
 
@@ -110,8 +121,9 @@ def _lines(tmp: IO[bytes]) -> list[str]:
 
 
 def check_arm(model: pin.Model) -> None:
-    """Refuse a model teleobs cannot run: no joint, more than `MAX_JOINTS`, or a joint that is
-    not revolute (`RobotError`, key ``robot.urdf``)."""
+    """Refuse a model teleobs cannot run: no joint, more than `MAX_JOINTS`, a joint that is
+    not revolute, or inertial data that are not physical (`model.inertial`; `RobotError`, key
+    ``robot.urdf``)."""
     n = model.njoints - 1
     if n == 0:
         raise RobotError("robot.urdf", "the URDF has no movable joint")
@@ -123,19 +135,31 @@ def check_arm(model: pin.Model) -> None:
         if kind not in REVOLUTE:
             name = next((urdf for prefix, urdf in _JOINT_KINDS if kind.startswith(prefix)), kind)
             raise RobotError("robot.urdf", f"joint {_short(model.names[i])} is {name}; only "
-                             "revolute joints (type revolute, with limits) are supported")
-
-
-def _short(name: str) -> str:
-    """A name from a URDF for a one-line message: quoted, escaped, at most 40 characters."""
-    text = repr(name)
-    return text if len(text) <= 40 else text[:37] + "..."
+                             "revolute joints (type revolute, with limits) are supported "
+                             "(type fixed locks it)")
+    problem = inertial_problem(model)
+    if problem:
+        raise RobotError("robot.urdf", problem)
 
 
 def load_robot(name: str) -> tuple[pin.Model, str]:
     """``(model, tool frame)`` of a shipped robot."""
     _, frame, locked = ROBOTS[name]
     return load_urdf(robot_file(name), locked), frame
+
+
+def _shipped_copy(path: Path) -> str:
+    """The shipped robot whose URDF ``path`` is a byte-for-byte copy of, or ""."""
+    try:
+        size = path.stat().st_size
+        for name in ROBOTS:
+            shipped = robot_file(name)
+            if shipped.stat().st_size == size and read_bounded(path, size) == \
+                    shipped.read_bytes():
+                return name
+    except (OSError, ValueError):  # not a regular file: load_urdf says so
+        pass
+    return ""
 
 
 def urdf_arm(name: str, urdf: str | Path, tool_frame: str = "") -> tuple[pin.Model, str]:
@@ -148,7 +172,11 @@ def urdf_arm(name: str, urdf: str | Path, tool_frame: str = "") -> tuple[pin.Mod
         path = Path(urdf)
         if not path.exists():
             raise RobotError("robot.urdf", "no such file")
-        model, frame = load_urdf(path), ""
+        shipped = _shipped_copy(path)
+        if shipped:  # e.g. the Panda's file, whose prismatic fingers its entry locks
+            model, frame = load_urdf(path, ROBOTS[shipped][2]), ROBOTS[shipped][1]
+        else:
+            model, frame = load_urdf(path), ""
     check_arm(model)
     frame = tool_frame or frame
     if not frame:
