@@ -52,6 +52,12 @@ def chain_urdf(types, limits=True):
     return "\n".join(parts)
 
 
+def _mass(value):
+    """A two-joint arm whose first link has the mass ``value`` (URDF text)."""
+    return chain_urdf(["revolute"] * 2).replace('<mass value="1"/>', f'<mass value="{value}"/>',
+                                                1)
+
+
 def _toml(data, prefix=""):
     """A TOML document of a nested dict of numbers, strings and lists (JSON is their TOML)."""
     values = [f"{k} = {json.dumps(v)}" for k, v in data.items() if not isinstance(v, dict)]
@@ -300,6 +306,18 @@ CASES = {
     "more samples than limits.max_samples": (_set("limits.max_samples=1000"),
                                              "(limits.max_samples = 1000 allows about"),
     "zero max samples": (_set("limits.max_samples=0"), "limits.max_samples = 0: must be > 0"),
+    "a billion EAOB substeps": (_set("eaob.substeps=1000000000"),
+                                "eaob.substeps = 1000000000: 1e+13 integration steps"),
+    "a million plant substeps": (_set("plant.substeps=1000000"),
+                                 "plant.substeps = 1000000: 1e+10 integration steps"),
+    "zero max steps": (_set("limits.max_steps=0"), "limits.max_steps = 0: must be > 0"),
+    "excitation window of 1e6 s": (_set("limits.excitation_window=1e6"),
+                                   "limits.excitation_window = 1e+06: longer than the run"),
+    "settle window within a sample": (_set("limits.settle_window=1e-9"),
+                                      "limits.settle_window = 1e-09: shorter than one sample"),
+    "q0 of 1e300": (_set("robot.q0=[1e300, 0.0]"), "robot.q0 = [1e+300, 0.0]: beyond"),
+    "v0 above the speed limit": (_set("robot.v0=[0.0, 1e4]"),
+                                 "robot.v0 = [0.0, 10000.0]: faster than limits.max_speed"),
     # faults, gate and limits
     "dropout of one": (_set("sensor.dropout=1.0"), "sensor.dropout"),
     "negative dropout": (_set("sensor.dropout=-0.1"), "sensor.dropout"),
@@ -337,6 +355,21 @@ CASES = {
     "one wave impedance for two joints": (_set("channel.wave_impedance=[1.0]"),
                                           "channel.wave_impedance"),
     "negative damper limit": (_set("channel.max_damping=-1"), "channel.max_damping"),
+    # keys that do not apply to the method, model or law chosen
+    "bursts of a Bernoulli loss": (_set("channel.burst_length=3"),
+                                   "channel.burst_length = 3.0: only for channel.loss_model"),
+    "normal jitter without jitter": (_set("channel.jitter_model=normal"),
+                                     "channel.jitter_model = 'normal': only for"),
+    "wave impedance without waves": (_set("channel.wave_impedance=[0.5,0.5]"),
+                                     "channel.wave_impedance = [0.5, 0.5]: only for"),
+    "damper limit of waves": (_set("channel.method=wave", "channel.max_damping=0.1"),
+                              "channel.max_damping = 0.1: only for channel.method = 'tdpa'"),
+    "hand stiffness of a force": (_set("operator.stiffness=300"),
+                                  "operator.stiffness = 300.0: only for operator.kind"),
+    "task gain of the joint law": (_set("controller.master.K_tc=0.1"),
+                                   "controller.master.K_tc = 0.1: only for"),
+    "cut-off of an observer source": (_set("momentum.velocity_cutoff=20"),
+                                      "momentum.velocity_cutoff = 20.0: only for"),
     # the ESO and the joint-torque to force map
     "EAOB order 4": (_set("eaob.order=4"), "eaob.order = 4: must be 1, 2 or 3"),
     "zero UKF spread": (_set("ukf.alpha=0"), "ukf.alpha"),
@@ -400,6 +433,9 @@ CASES = {
     "urdf: revolute without limits": (_urdf(chain_urdf(["revolute"] * 2, limits=False)),
                                       "not a URDF Pinocchio can read: Joint [j0] is of type "
                                       "REVOLUTE but it does not specify limits"),
+    "urdf: mass nan": (_urdf(_mass("nan")), "mass [nan] is not a float; Could not parse "
+                                            "inertial element for Link"),
+    "urdf: negative mass": (_urdf(_mass("-1")), "link 'l0': mass -1 kg, below 0"),
     "urdf: not XML": (_urdf("this is not a robot\n"), "not a URDF Pinocchio can read"),
     "urdf: 17 MiB": (_urdf(17 << 20), "larger than the 16 MiB limit"),
     "urdf: a directory": (_urdf("dir"), "not a regular file (a directory)"),

@@ -129,8 +129,6 @@ def valid_changes(draw):
         changes.pop(key, None)
     if "limits.settle_window" in changes:  # must fit in the 1 s run
         changes["limits.settle_window"] = draw(st.floats(1e-3, 1.0))
-    if "channel.burst_length" in changes:  # at least one packet
-        changes["channel.burst_length"] = draw(st.floats(1.0, 100.0))
     if "eaob.order" in changes:  # the active states there are
         changes["eaob.order"] = draw(st.sampled_from([1, 2, 3]))
     if "eso.order" in changes:  # the force chains there are
@@ -148,6 +146,20 @@ def valid_changes(draw):
         changes.pop("channel.drift_correction", None)
     if "limits.max_samples" in changes:  # must allow its 1001 samples
         changes["limits.max_samples"] = draw(st.integers(1001, 10**9))
+    if "limits.max_steps" in changes:  # 1001 samples of at most 2 × 1000 substeps
+        changes["limits.max_steps"] = draw(st.integers(2_002_000, 10**9))
+    if "limits.excitation_window" in changes:  # from a sample to the 1 s run
+        changes["limits.excitation_window"] = draw(st.floats(1e-3, 1.0))
+    if "limits.max_speed" in changes:  # robot.v0 (|v0| <= 1e3) may not exceed it
+        changes["limits.max_speed"] = draw(st.floats(1e3, 1e6))
+    # keys of a loss model, method, operator, law or source other than those drawn
+    for key in ("channel.burst_length", "channel.wave_impedance", "channel.max_damping",
+                "operator.stiffness", "operator.damping", "operator.mass", "operator.path",
+                "momentum.velocity_cutoff"):
+        changes.pop(key, None)
+    if changes.get("controller.master.law") != "task":
+        for key in ("K_tc", "K_tic", "dls_damping", "task_speed"):
+            changes.pop(f"controller.master.{key}", None)
     # θ̂'s box must hold the initial θ̂ = theta_scale × robot.theta
     scale = changes.get("model.theta_scale", 1.0)
     theta = changes.get("robot.theta", (1.0, 2.0))

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from teleobs.scenarios import ScenarioError, estimate_run, load_scenario
@@ -128,3 +129,15 @@ def test_the_estimate_is_the_measured_peak(tmp_path):
     assert est_l.memory_bytes >= peak_l and est_s.memory_bytes >= peak_s
     assert est_l.memory_bytes < 1.25 * peak_l
     assert size_l <= est_l.output_bytes
+
+
+def test_an_excitation_window_beyond_the_run_costs_no_more_than_the_run():
+    """The window's ring is capped at the run's samples, where it never wraps: the same result
+    (uncapped, a window of 1e9 s would be a ring of 1e12 samples)."""
+    from teleobs.simulation.excitation import excitation
+
+    columns = np.random.default_rng(0).normal(size=(50, 2, 2))
+    np.testing.assert_array_equal(excitation(columns, 1e-3, 1e9),
+                                  excitation(columns, 1e-3, 0.05))
+    # a sum that overflowed has no smallest eigenvalue: nan, not numpy's LinAlgError
+    assert np.isnan(excitation(columns * 1e200, 1e-3, 0.05)).all()

@@ -160,6 +160,13 @@ def cartesian_metrics(traj: Trajectory) -> dict[str, Any] | None:
 
 def compute_metrics(traj: Trajectory) -> dict[str, Any]:
     """The metrics dictionary written to ``metrics.json`` (module docstring)."""
+    # huge values (a 1e300 N/m wall) overflow in the sums: a non-finite score is written as
+    # null (`finite_or_none`), not warned about
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _metrics(traj)
+
+
+def _metrics(traj: Trajectory) -> dict[str, Any]:
     second = traj.t >= 0.5 * traj.duration - 1e-12
     out: dict[str, Any] = {
         "status": traj.status,

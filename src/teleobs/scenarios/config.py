@@ -403,18 +403,19 @@ class LimitsConfig:
                                   "positive")
     max_failed_samples: int = param(100, "-", "consecutive samples failing the innovation test "
                                     "that count as divergence", "int>0")
-    settle_window: float = param(1.0, "s", "final window judged for settling (at most "
+    settle_window: float = param(1.0, "s", "final window judged for settling (from dt to "
                                  "duration; the default judges the whole of a shorter run)",
                                  "positive")
     settle_tolerance: float = param(0.03, "-", "a completed run is 'unsettled' when the mean "
                                     "of f_h − f̂_e over the final window exceeds this fraction "
-                                    "of max |f_h| on an axis", "positive")
+                                    "of max |f_h| on an axis (of 1 N where f_h is 0)", "positive")
     oscillation: float = param(0.01, "-", "a completed run over a network channel (or with a "
                                "coupling method) still oscillates, and is 'unsettled', when the "
                                "RMS of the slave's joint speed over the final window exceeds "
                                "this fraction of its peak", "positive")
     excitation_window: float = param(1.0, "s", "window σ of Theorem 1's excitation integral "
-                                     "(theta_excitation)", "positive")
+                                     "(theta_excitation; from dt to duration, but the "
+                                     "default)", "positive")
     excitation_threshold: float = param(0.01, "(rad/s²)²·s", "θ counts as not excited enough "
                                         "to be identifiable on a side whose theta_excitation "
                                         "falls below this after the first window (the paper's "
@@ -422,6 +423,9 @@ class LimitsConfig:
     max_samples: int = param(5_000_000, "-", "most samples (duration / dt + 1) a run may "
                              "have, checked before it starts; the paper's arm needs 832 bytes "
                              "of memory a sample (5e6: about 4.4 GB)", "int>0")
+    max_steps: int = param(100_000_000, "-", "most integration steps a run may take, "
+                           "samples × (plant.substeps + the observer's substeps), checked "
+                           "before it starts", "int>0")
 
 
 @dataclass(frozen=True, kw_only=True)

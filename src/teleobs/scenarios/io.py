@@ -28,7 +28,8 @@ from .._types import as_matrix
 from ..channel.profiles import PROFILES
 from ..observers.force_chain import ORDERS
 from ..record import Layout
-from .config import LimitsConfig, RobotConfig, Scenario, dimensions
+from . import rules
+from .config import RobotConfig, Scenario, dimensions
 
 #: a scenario file is read up to this size (the presets are about 4 KiB)
 MAX_SCENARIO_BYTES = 1 << 20
@@ -236,11 +237,8 @@ def _cross_check(sc: Scenario) -> None:
     if sc.duration < sc.dt:
         raise ScenarioError(f"duration = {sc.duration:g}: shorter than one sample period "
                             f"(dt = {sc.dt:g} s)")
-    window = sc.limits.settle_window
-    # the default window judges the whole of a shorter run; a window asked for must fit
-    if window > sc.duration and window != LimitsConfig().settle_window:
-        raise ScenarioError(f"limits.settle_window = {window:g}: longer than the run "
-                            f"(duration = {sc.duration:g} s)")
+    rules.windows_check(sc)
+    rules.joint_check(sc)
     _robot_cross_check(sc)
     _environment_cross_check(sc)
     if sc.eaob.order not in ORDERS:
@@ -259,6 +257,7 @@ def _cross_check(sc: Scenario) -> None:
     if sc.momentum.order not in (1, 2):
         raise ScenarioError(f"momentum.order = {sc.momentum.order}: must be 1 or 2")
     _channel_cross_check(sc)
+    rules.unused_keys_check(sc)
     if sc.sensor.outlier_probability > 0 and sc.sensor.noise_variance == 0:
         raise ScenarioError(f"sensor.outlier_probability = {sc.sensor.outlier_probability:g}: "
                             "outliers are measured in noise standard deviations; set "
@@ -461,6 +460,7 @@ def check_resources(sc: Scenario) -> None:
     total = _physical_memory()
     if total is not None and need.memory_bytes > total:
         raise ScenarioError(f"{where}, more than this machine's {_bytes(total)}")
+    rules.work_check(sc, need.samples)
 
 
 def _physical_memory() -> float | None:

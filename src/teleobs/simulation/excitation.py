@@ -38,6 +38,15 @@ def _window_add(W, ring, k, A, col0, dt):
             ring[slot, i, j] = g
 
 
+@njit(inline="always")
+def _smallest(W):
+    """λ_min of the window sum; nan for a sum that overflowed (eigvalsh refuses it)."""
+    S = 0.5 * (W + W.T)
+    if not np.all(np.isfinite(S)):
+        return np.nan
+    return np.linalg.eigvalsh(S)[0]
+
+
 @njit
 def _excitation_closed_form(geo, q, v, f, theta, tau, sign, dt, w, out):
     """``out[k]`` ← λ_min of the window sum at sample ``k``, streaming: no array a sample but
@@ -49,7 +58,7 @@ def _excitation_closed_form(geo, q, v, f, theta, tau, sign, dt, w, out):
         x[:n], x[n:2 * n], x[2 * n:2 * n + m], x[2 * n + m:] = q[k], v[k], f[k], theta[k]
         force_rows(geo, x, tau[k], sign, a, A)
         _window_add(W, ring, k, A, 2 * n + m, dt)
-        out[k] = np.linalg.eigvalsh(0.5 * (W + W.T))[0]
+        out[k] = _smallest(W)
 
 
 @njit
@@ -58,11 +67,13 @@ def _excitation_of_columns(columns, dt, w, out):
     W = np.zeros((columns.shape[2], columns.shape[2]))
     for k in range(columns.shape[0]):
         _window_add(W, ring, k, columns[k], 0, dt)
-        out[k] = np.linalg.eigvalsh(0.5 * (W + W.T))[0]
+        out[k] = _smallest(W)
 
 
-def _samples(window: float, dt: float) -> int:
-    return max(int(round(window / dt)), 1)
+def _samples(window: float, dt: float, steps: int) -> int:
+    """The window's samples, at most the run's: a longer ring changes nothing but its memory
+    (it would never wrap)."""
+    return max(round(min(window / dt, steps)), 1)
 
 
 def theta_columns(model: ManipulatorModel, q: Matrix, v: Matrix, f: Matrix, theta: Matrix,
@@ -79,10 +90,11 @@ def theta_columns(model: ManipulatorModel, q: Matrix, v: Matrix, f: Matrix, thet
 
 def excitation(columns: np.ndarray, dt: float, window: float) -> np.ndarray:
     """``λ_min(W)`` (steps,) of the trailing-window information integral of ``columns``
-    (steps, n, p), window ``window`` s (its samples the nearest whole number, at least 1)."""
+    (steps, n, p), window ``window`` s (its samples the nearest whole number, at least 1, at
+    most the steps)."""
     out = np.empty(len(columns))
     _excitation_of_columns(np.ascontiguousarray(columns, dtype=float), float(dt),
-                           _samples(window, dt), out)
+                           _samples(window, dt, len(columns)), out)
     return out
 
 
@@ -98,7 +110,7 @@ def theta_excitation(model: ManipulatorModel, signals: dict[str, np.ndarray], dt
                 (f"q_{side}_hat", f"v_{side}_hat", force, f"theta_{side}_hat", f"tau_{side}")]
         if is_closed_form(model):
             _excitation_closed_form(np.asarray(model.params, dtype=float), *args, float(sign),
-                                    float(dt), _samples(window, dt), out[:, c])
+                                    float(dt), _samples(window, dt, len(out)), out[:, c])
         else:
             q, v, f, theta, tau = args
             out[:, c] = excitation(theta_columns(model, q, v, f, theta, tau, sign), dt, window)

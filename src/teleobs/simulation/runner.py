@@ -20,18 +20,24 @@ def check_settled(t: np.ndarray, f_h: np.ndarray, f_e_hat: np.ndarray, window: f
 
     The master law (11)-(13) drives ``f̂_e`` to ``f_h`` with integral action, so once it has
     settled the mean of ``f_h − f̂_e`` over the final ``window`` seconds vanishes, with or
-    without sensor noise; it must be within ``tolerance`` of ``max |f_h|`` there on each axis.
+    without sensor noise; it must be within ``tolerance`` of ``max |f_h|`` there on each axis
+    (of 1 N where f_h is 0 there).
     (Sensor noise and the observer's own error are not settling failures: the metrics report
     them, and the steady-state tests check the true ``f_e`` of noise-free runs.)
     """
     last = t >= t[-1] - window + 1e-12
     err = np.abs(np.mean(f_h[last] - f_e_hat[last], axis=0))
-    scale = max(float(np.abs(f_h[last]).max()), 1e-9)
+    peak = float(np.abs(f_h[last]).max())
+    # a zero f_h leaves no fraction to take: the tolerance is then taken of 1 N
+    scale = peak if peak > 1e-9 else 1.0
     worst = int(np.argmax(err))
     if err[worst] > tolerance * scale:
+        share = (f"{100 * err[worst] / scale:.1f}% of max |f_h| (limits.settle_tolerance = "
+                 f"{100 * tolerance:g}%)" if scale == peak else
+                 f"with f_h = 0 there (limits.settle_tolerance = {100 * tolerance:g}%, taken "
+                 "of 1 N)")
         return (f"f_h - f_e^ over the last {window:g} s has mean {err[worst]:.3g} N on axis "
-                f"{worst + 1}, {100 * err[worst] / scale:.1f}% of max |f_h| "
-                f"(limits.settle_tolerance = {100 * tolerance:g}%)")
+                f"{worst + 1}, {share}")
     return None
 
 
