@@ -67,10 +67,14 @@ def _leftovers(sid, wait=2.0):
     return _session(sid)
 
 
-def _interrupt(args, cwd, delay, signum):
+def _interrupt(args, cwd, delay, signum, **kw):
     """Start ``teleobs args``, send ``signum`` after ``delay`` s; ``(returncode, seconds from the
     signal to the exit, stderr, leftover PIDs)``, or None if it finished first."""
-    proc = _start(args, cwd)
+    return _signal_after(_start(args, cwd, **kw), delay, signum)
+
+
+def _signal_after(proc, delay, signum):
+    """`_interrupt` of the started ``proc``."""
     time.sleep(delay)
     if proc.poll() is not None:
         proc.communicate()
@@ -161,6 +165,78 @@ def test_signals_while_the_pool_starts(tmp_path, warm):
     delays = _moments(3, 0.5, 1.6)
     _check_tries(["sweep", "paper/nominal", "--seeds", "4", "--set", "duration=200", "--jobs",
                   "2", "--out", "out"], tmp_path, delays, "pool")
+
+
+@pytest.mark.slow
+def test_signals_during_a_local_cluster_sweep(tmp_path, warm):
+    """Into the LocalCluster's start-up and, once its workers' line is out, into its runs:
+    exit 130 within 1 s, the interruption's line (after the workers' line), no Dask
+    traceback or leaked-semaphore warning, no process and no Dask scratch left (TMPDIR is
+    the try's own). Dask once printed 57-107 lines and took up to 10 s."""
+    pytest.importorskip("distributed")
+    args = ["-m", "teleobs", "sweep", "paper/nominal", "--seeds", "8", "--set", "duration=200",
+            "--cluster", "local", "--jobs", "2", "--out", "out"]
+    rng = np.random.default_rng(4)
+    tries = [(False, rng.uniform(0.5, 4.0), signal.SIGTERM), (False, rng.uniform(0.5, 4.0),
+             signal.SIGINT), (True, rng.uniform(0.0, 2.0), signal.SIGTERM),
+             (True, rng.uniform(0.0, 2.0), signal.SIGINT)]
+    for i, (running, delay, signum) in enumerate(tries):
+        cwd, tmp = tmp_path / f"try-{i}", tmp_path / f"tmp-{i}"
+        cwd.mkdir()
+        tmp.mkdir()
+        proc = subprocess.Popen([sys.executable, *args], cwd=cwd, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True,
+                                env={**os.environ, "TMPDIR": str(tmp)})
+        first = proc.stderr.readline() if running else ""  # the workers' line: they run
+        what = f"{signum!r} {delay:.2f} s after {'the workers' if running else 'the start'}"
+        res = _signal_after(proc, delay, signum)
+        assert res is not None, f"{what}: the sweep finished first"
+        rc, took, err, left = res
+        lines = (first + err).strip().splitlines()
+        assert rc == 130 and "Traceback" not in err and "leaked" not in err, (what, err)
+        assert lines and "interrupted" in lines[-1] and len(lines) <= 2, (what, lines)
+        assert all(x.startswith("teleobs: dask local: ") for x in lines[:-1]), (what, lines)
+        assert left == [], f"{what}: processes left behind {left}"
+        assert {p.name for p in cwd.iterdir()} <= {"out.partial"}, (what, list(cwd.iterdir()))
+        assert list(tmp.iterdir()) == [], (what, list(tmp.rglob("*")))
+        assert took < 1.0, f"{what}: took {took:.2f} s to exit"
+
+
+SLOW_TASKS = """
+import os, sys, time
+from teleobs import _signals
+from teleobs.batch import jobs
+from teleobs.report import reproduce
+
+def slow(task):
+    time.sleep(60)  # a figure, a chunk of a study's runs: far longer than the exit may take
+    return "figure"
+
+reproduce._render = slow
+_signals.install()
+print("started", file=sys.stderr, flush=True)
+try:
+    {call}
+except KeyboardInterrupt:
+    print("teleobs: interrupted; nothing was written", file=sys.stderr, flush=True)
+    os._exit(130)  # as `python -m teleobs` leaves: no interpreter teardown to time
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("call", ["jobs.fork_map(slow, [0] * 4, 2, print)",  # compare, studies
+                                  "reproduce._draw_all([(None, 'x', ())] * 4, {}, 2, True)"])
+def test_a_signal_does_not_wait_for_the_tasks_of_a_pool(tmp_path, call):
+    """`reproduce` and `compare` once took 3-11 s to exit: their pools waited for the tasks
+    running (a figure, a chunk of runs). Now the workers are terminated."""
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        proc = subprocess.Popen([sys.executable, "-c", SLOW_TASKS.format(call=call)],
+                                cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, start_new_session=True)
+        assert proc.stderr.readline() == "started\n"
+        rc, took, err, left = _signal_after(proc, 0.5, signum)  # the tasks are running
+        assert rc == 130 and err.strip() == "teleobs: interrupted; nothing was written", err
+        assert left == [] and took < 1.0, (signum, took, left)
 
 
 POOL_START = """

@@ -38,11 +38,12 @@ from . import _signals
 
 #: the file that marks a directory as written by teleobs (JSON: kind, command, version, time)
 MARKER = ".teleobs-run"
-#: what --force may replace (an interrupted sweep's DIR.partial is "sweep-partial")
+#: what --force may replace (an interrupted sweep's DIR.partial is "sweep-partial", a Dask
+#: LocalCluster's scratch directory "scratch")
 OUTPUT_KINDS = ("run", "sweep", "reproduce", "plot", "animation", "compare")
 #: outputs drawn from a run: their --force replaces only an output of the same kind
 DRAWN_KINDS = ("plot", "animation")
-KINDS = (*OUTPUT_KINDS, "sweep-partial")
+KINDS = (*OUTPUT_KINDS, "sweep-partial", "scratch")
 #: places no output goes, whatever --force says (checked on the resolved path)
 SYSTEM_DIRS = ("/bin", "/boot", "/dev", "/etc", "/lib", "/lib32", "/lib64", "/libx32", "/proc",
                "/run", "/sbin", "/sys", "/usr", "/var/lock", "/var/run")

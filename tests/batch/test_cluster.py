@@ -2,16 +2,22 @@
 a killed worker's runs are re-run elsewhere; an interrupted cluster sweep resumes; a run that
 fails on every try is recorded with its error; a missing Dask is one line naming the extra."""
 
+import http.server
 import json
 import os
 import shutil
 import signal
 import socket
+import socketserver
+import struct
 import subprocess
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import teleobs
@@ -110,6 +116,86 @@ def test_task_keys_name_the_task_and_are_stable():
     assert a == cl.task_key("run", "paper/both eaob seed=3 environment.stiffness=500")
     assert a != cl.task_key("run", "paper/both eaob seed=4 environment.stiffness=500")
     assert a.startswith("teleobs-run-")
+
+
+# -- something that is not a scheduler -------------------------------------------------------
+
+
+@pytest.fixture
+def short_waits(monkeypatch):
+    """The cluster's waits cut to fractions of a second (the tests' servers answer at once)."""
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(cl, "CONNECT_TIMEOUT", 0.5)
+    monkeypatch.setattr(cl, "WORKER_TIMEOUT", 1.0)
+
+
+def _sweep_on(address, tmp_path, capsys):
+    """``teleobs sweep`` at ``address``: its exit code and stderr lines; nothing may be left."""
+    out = tmp_path / "out"
+    out.mkdir()
+    code = main(["sweep", "paper/nominal", "--seeds", "1", "--set", "duration=0.2",
+                 "--engine", "reference", "--cluster", address, "--out", str(out / "s")])
+    assert list(out.iterdir()) == []  # no output, no DIR.partial
+    return code, capsys.readouterr().err.strip().splitlines()
+
+
+class _Garbage(socketserver.BaseRequestHandler):
+    """Writes ``reply`` to every connection, then holds it open for a while."""
+
+    reply = b""
+
+    def handle(self):
+        self.request.sendall(self.reply)
+        time.sleep(0.8)
+
+
+NOT_DASK = "its first message is not Dask's handshake"
+
+
+@pytest.mark.parametrize("reply, why", [
+    (np.random.default_rng(0).bytes(64), NOT_DASK),  # read by Dask as a length of exabytes
+    (struct.pack("Q", 16) + np.random.default_rng(1).bytes(16), NOT_DASK),  # frames of junk
+    (b"", "no Dask handshake within 0.5 s"),  # a server that says nothing
+], ids=["huge-length", "junk-frames", "silent"])
+def test_garbage_on_the_port_is_not_a_scheduler(tmp_path, capsys, short_waits, reply, why):
+    handler = type("Handler", (_Garbage,), {"reply": reply})
+    with socketserver.ThreadingTCPServer(("127.0.0.1", 0), handler) as server:
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        address = f"tcp://127.0.0.1:{server.server_address[1]}"
+        code, err = _sweep_on(address, tmp_path, capsys)
+        server.shutdown()
+    assert code == 2 and len(err) == 1, err
+    assert err[0] == f"teleobs: error: --cluster = {address!r}: not a Dask scheduler ({why})"
+
+
+def test_an_http_server_is_not_a_scheduler(tmp_path, capsys, short_waits):
+    with http.server.ThreadingHTTPServer(("127.0.0.1", 0),
+                                         http.server.BaseHTTPRequestHandler) as server:
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        address = f"tcp://127.0.0.1:{server.server_address[1]}"
+        code, err = _sweep_on(address, tmp_path, capsys)
+        server.shutdown()
+    assert code == 2 and len(err) == 1, err
+    assert "not a Dask scheduler (no Dask handshake within 0.5 s)" in err[0], err
+
+
+def test_a_closed_port_cannot_be_connected_to(tmp_path, capsys, short_waits):
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    code, err = _sweep_on(address, tmp_path, capsys)
+    assert code == 2 and len(err) == 1 and "cannot connect (ConnectionRefusedError" in err[0]
+
+
+def test_a_scheduler_without_workers_is_waited_for_then_one_line(tmp_path, capsys,
+                                                                 short_waits):
+    scheduler = Scheduler(tmp_path, workers=0)
+    try:
+        code, err = _sweep_on(scheduler.address, tmp_path, capsys)
+    finally:
+        scheduler.close()
+    assert code == 2, err
+    assert err == [f"teleobs: dask {scheduler.address}: no worker yet; waiting up to 1 s for one",
+                   f"teleobs: error: --cluster = {scheduler.address!r}: no worker joined "
+                   "within 1 s"]
 
 
 # -- failures: recorded, never dropped --------------------------------------------------------
@@ -375,7 +461,8 @@ class Scheduler:
         import distributed
 
         with distributed.Client(self.address, timeout="30s", set_as_default=False) as c:
-            c.wait_for_workers(n, timeout=60)
+            if n:  # else: the scheduler answers
+                c.wait_for_workers(n, timeout=60)
 
     def close(self):
         # SIGTERM, then SIGKILL after a shared 2 s: a worker whose scheduler goes first waits
@@ -491,6 +578,35 @@ def test_an_interrupted_local_cluster_sweep_resumes_to_the_same_tables(tmp_path,
     assert _tables(tmp_path / "s") == _tables(tmp_path / "clean")
     assert not (tmp_path / "s.partial").exists()
     shutil.rmtree(tmp_path / "s")
+
+
+@pytest.mark.slow
+def test_a_killed_local_clusters_scratch_is_removed_by_the_next(tmp_path, warm, monkeypatch,
+                                                                capsys):
+    """Dask's scratch is a teleobs temporary in TMPDIR: after a SIGKILL (no clean-up) the next
+    LocalCluster's `clean_stale` removes it, saying so."""
+    pytest.importorskip("distributed")
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "teleobs", "sweep", "paper/nominal",
+                             "--seeds", "4", "--set", "duration=200", "--cluster", "local",
+                             "--jobs", "1", "--out", "s"], cwd=tmp_path,
+                            env={**os.environ, "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 120
+    while not list(tmp.glob(".dask.teleobs-tmp-*/dask-scratch-space/worker-*")):
+        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+        time.sleep(0.05)
+    proc.kill()
+    proc.communicate()
+    left = [p.name for p in tmp.iterdir()]
+    assert len(left) == 1 and left[0].startswith(f".dask.teleobs-tmp-{proc.pid}-"), left
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    new = cl._scratch()
+    assert [p.name for p in tmp.iterdir()] == [new.name]
+    assert f"removed '{tmp / left[0]}', left by teleobs process {proc.pid}" in \
+        capsys.readouterr().err
+    shutil.rmtree(new)
 
 
 def _without_wall_times(path):

@@ -2,8 +2,10 @@
 futures, so that a study outgrows one machine without teleobs growing a scheduler of its own.
 
 ``local`` starts a `distributed.LocalCluster` in this process (one single-threaded worker
-process per job); ``tcp://HOST:PORT`` connects to a running scheduler (``dask scheduler``, then
-``dask worker tcp://HOST:PORT`` on each machine, in the same environment as teleobs).
+process per job; its scratch a teleobs temporary, `_scratch`); ``tcp://HOST:PORT`` connects to
+a running scheduler (``dask scheduler``, then ``dask worker tcp://HOST:PORT`` on each machine,
+in the same environment as teleobs), once the address has answered with Dask's handshake
+(`handshake`: Dask itself would hang on an HTTP server, or read garbage as a length).
 
 Each task is keyed by what it computes (a run: by its key, which names its grid point and its
 seed) and by this connection (two sweeps sharing a scheduler never share a task). A task is
@@ -24,7 +26,12 @@ import hashlib
 import logging
 import os
 import re
+import shutil
+import signal
+import socket
+import struct
 import sys
+import tempfile
 import time
 import urllib.request
 from collections.abc import Callable, Iterator, Sequence
@@ -33,7 +40,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from .. import _signals
+from .. import _files, _signals
 
 #: how to get Dask
 EXTRA = 'pip install -e ".[cluster]"'
@@ -41,9 +48,12 @@ EXTRA = 'pip install -e ".[cluster]"'
 ADDRESS = re.compile(r"^tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):([0-9]{1,5})$")
 #: more tries of a task that raised (a worker that died is the scheduler's to count)
 RETRIES = 1
-#: seconds to wait for a scheduler to answer, and then for its first worker
-CONNECT_TIMEOUT = 10.0
+#: seconds for a scheduler's address to answer with Dask's handshake (and then to connect),
+#: and then for its first worker to join
+CONNECT_TIMEOUT = 5.0
 WORKER_TIMEOUT = 60.0
+#: the most bytes a scheduler's handshake may take (Dask's takes about a hundred)
+HANDSHAKE_BYTES = 65536
 #: seconds between two asks of the scheduler for its worker count (for the progress bar)
 COUNT_EVERY = 2.0
 #: seconds between two looks for finished tasks
@@ -227,28 +237,35 @@ def connect(address: str | None, jobs: int | None = None, quiet: bool = False,
     from . import _dask_worker
 
     quiet_logs = _quiet_logs()
-    local = client = None
+    local = client = scratch = None
+    finished = False
     try:
         try:
             if address == "local":
+                import dask
+
                 from .jobs import available_cores
 
-                # the workers start with the signals held back (their preload lets SIGTERM
-                # in and ignores SIGINT); a signal that arrives meanwhile is raised after
+                # the scheduler and the event loop's thread start with the signals held
+                # back (a signal that arrives meanwhile is raised after); the workers,
+                # started by that thread, inherit the block (their preload lets SIGTERM in
+                # and ignores SIGINT), while the wait for them here can be interrupted
                 with _signals.blocked():
-                    local = distributed.LocalCluster(
-                        n_workers=jobs or available_cores(), threads_per_worker=1,
-                        processes=True, dashboard_address="127.0.0.1:0", host="127.0.0.1",
-                        silence_logs=logging.ERROR, preload=[_dask_worker.__name__])
+                    scratch = _scratch()
+                    with dask.config.set({"temporary-directory": str(scratch)}):
+                        local = distributed.LocalCluster(
+                            n_workers=0, threads_per_worker=1, processes=True,
+                            dashboard_address="127.0.0.1:0", host="127.0.0.1",
+                            silence_logs=logging.ERROR, preload=[_dask_worker.__name__],
+                            local_directory=str(scratch))
                     client = distributed.Client(local, set_as_default=False)
+                local.scale(jobs or available_cores())
+                client.wait_for_workers(jobs or available_cores(), timeout=WORKER_TIMEOUT)
             else:
+                handshake(address)
                 client = distributed.Client(address, timeout=f"{CONNECT_TIMEOUT}s",
                                             set_as_default=False)
-                try:
-                    client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
-                except TimeoutError:
-                    raise ClusterError(f"--cluster = {address!r}: no worker joined within "
-                                       f"{WORKER_TIMEOUT:g} s") from None
+                _first_worker(client, address, quiet)
         except ClusterError:
             raise
         except Exception as exc:  # noqa: BLE001 - refused, timed out, a bad address, ...
@@ -258,17 +275,119 @@ def connect(address: str | None, jobs: int | None = None, quiet: bool = False,
         if not quiet:
             _say(cluster)
         yield cluster
+        finished = True
     finally:
         with _signals.blocked():
-            if client is not None:
-                with contextlib.suppress(Exception):
-                    client.unregister_worker_plugin(_dask_worker.WarmUp.name)
-                with contextlib.suppress(Exception):
-                    client.close()
-            if local is not None:
-                with contextlib.suppress(Exception):
-                    local.close()
+            _close(client, local, scratch, finished)
         quiet_logs()
+
+
+def _close(client: Any, local: Any, scratch: Path | None, finished: bool) -> None:
+    """Close the client and the LocalCluster, then remove its scratch. Left early (an
+    interruption, an error), the LocalCluster's workers are killed first: Dask's close would
+    retire them gracefully, after the runs they are in."""
+    from . import _dask_worker
+
+    if local is not None and not finished:
+        # the workers still starting too (Dask lists them only once all have started)
+        for nanny in {*local.workers.values(), *getattr(local, "_created", ())}:
+            with contextlib.suppress(Exception):
+                nanny.close_gracefully()  # not restarted once killed
+                if nanny.pid:
+                    os.kill(nanny.pid, signal.SIGKILL)
+    if client is not None:
+        if local is None:  # a scheduler that stays: later workers need not warm up for us
+            with contextlib.suppress(Exception):
+                client.unregister_worker_plugin(_dask_worker.WarmUp.name)
+        with contextlib.suppress(Exception):
+            client.close()
+    if local is not None:
+        with contextlib.suppress(Exception):
+            local.close()
+    if scratch is not None:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _scratch() -> Path:
+    """A LocalCluster's scratch directory (Dask's ``dask-scratch-space``, its workers' spill
+    and locks): a teleobs temporary in the system's temporary directory, which `connect`
+    removes on the way out and, after a SIGKILL, the next one's `clean_stale`."""
+    root = Path(tempfile.gettempdir())
+    _files.clean_stale(root)
+    made = Path(tempfile.mkdtemp(prefix=_files._temporary_prefix(root / "dask"), dir=root))
+    _files.write_marker(made, "scratch", "the scratch directory of a Dask LocalCluster")
+    return made
+
+
+def handshake(address: str) -> None:
+    """`ClusterError` unless ``tcp://HOST:PORT`` answers, within `CONNECT_TIMEOUT` s, with the
+    handshake a Dask server sends first: anything else (an HTTP server, which waits for a
+    request; garbage, which Dask would read as a length of exabytes) is one line."""
+    m = ADDRESS.match(address)
+    assert m is not None  # checked before (`check_address`)
+    deadline = time.monotonic() + CONNECT_TIMEOUT
+    try:
+        sock = socket.create_connection((m.group(1).strip("[]"), int(m.group(2))),
+                                        timeout=CONNECT_TIMEOUT)
+    except OSError as exc:  # refused, unreachable, no such host
+        raise ClusterError(f"--cluster = {address!r}: cannot connect ({_one_line(exc)})"
+                           ) from None
+    with sock:
+        try:
+            (size,) = struct.unpack("Q", _receive(sock, 8, deadline))
+            ok = size <= HANDSHAKE_BYTES and _is_handshake(_receive(sock, size, deadline))
+            why = None if ok else "its first message is not Dask's handshake"
+        except TimeoutError:
+            why = f"no Dask handshake within {CONNECT_TIMEOUT:g} s"
+        except EOFError:
+            why = "it closed the connection without a Dask handshake"
+        except OSError as exc:
+            why = _one_line(exc)
+    if why is not None:
+        raise ClusterError(f"--cluster = {address!r}: not a Dask scheduler ({why})")
+
+
+def _is_handshake(data: bytes) -> bool:
+    """Whether ``data`` (a message's frames) is Dask's handshake."""
+    from distributed.protocol import loads
+    from distributed.protocol.utils import unpack_frames
+
+    try:
+        frames, missing = unpack_frames(data, partial=True)
+        message = loads(frames, deserialize=False)
+    except Exception:  # noqa: BLE001 - whatever the frames or msgpack make of garbage
+        return False
+    return not missing and isinstance(message, dict) and {"compression", "python"} <= set(
+        message)
+
+
+def _receive(sock: socket.socket, n: int, deadline: float) -> bytes:
+    """``n`` bytes from ``sock`` by ``deadline`` (`TimeoutError`; `EOFError` if it closes)."""
+    data = b""
+    while len(data) < n:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError
+        sock.settimeout(left)
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            raise EOFError
+        data += chunk
+    return data
+
+
+def _first_worker(client: Any, address: str, quiet: bool) -> None:
+    """Wait up to `WORKER_TIMEOUT` s for a scheduler without workers to get one, saying so."""
+    if client.scheduler_info().get("workers"):
+        return
+    if not quiet:
+        print(f"teleobs: dask {address}: no worker yet; waiting up to {WORKER_TIMEOUT:g} s "
+              "for one", file=sys.stderr, flush=True)
+    try:
+        client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+    except TimeoutError:
+        raise ClusterError(f"--cluster = {address!r}: no worker joined within "
+                           f"{WORKER_TIMEOUT:g} s") from None
 
 
 def _check(client: Any, address: str, warm: bool) -> dict[str, float]:

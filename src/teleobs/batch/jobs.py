@@ -179,7 +179,7 @@ def fork_map(fn: Callable[[Any], Any], tasks: Sequence[Any], jobs: int | None,
     """``take(fn(task))`` for every task, in order, ``jobs`` forked workers at a time (all
     cores by default; one: in this process), or on ``cluster`` (`batch.cluster`: each task
     keyed by ``fn`` and the task itself). The forked workers inherit the parent's compiled
-    kernels, and start and stop with the signals held back (`_signals.blocked`)."""
+    kernels, start with the signals held back, and are terminated on the way out."""
     if cluster is not None:
         name = fn.__name__.strip("_").replace("_", "-")
         labels = [f"{name} task {i}: {task!r}" for i, task in enumerate(tasks)]
@@ -209,7 +209,15 @@ def fork_map(fn: Callable[[Any], Any], tasks: Sequence[Any], jobs: int | None,
             take(row)
     finally:
         with _signals.blocked():
+            _terminate(pool)
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """End the pool's workers at once (SIGTERM), so that leaving early (an error, an
+    interruption) does not wait for the tasks they run: a figure, a chunk of runs, seconds."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        proc.terminate()
 
 
 class RunsFailed(RuntimeError):

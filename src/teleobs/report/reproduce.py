@@ -26,17 +26,15 @@ import base64
 import dataclasses
 import html
 import json
-import multiprocessing
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from .. import __version__
 from .._files import prepare_output, to_csv
 from ..batch.cluster import Cluster, check_address, connect
-from ..batch.jobs import ProgressBar, RunResult, RunSpec, run_all
+from ..batch.jobs import ProgressBar, RunResult, RunSpec, fork_map, run_all
 from ..metrics import finite_or_none
 from ..observers import DISCRETISATIONS
 from ..scenarios import load_scenario
@@ -220,21 +218,20 @@ def _render(task: tuple[Path, str, tuple]) -> str:
 
 def _draw_all(tasks: list[tuple[Path, str, tuple[Any, ...]]], trajectories: dict[str, Any],
               jobs: int | None, quiet: bool) -> None:
-    """Render every task, in ``jobs`` forked workers (they inherit ``trajectories``)."""
+    """Render every task, in ``jobs`` forked workers (they inherit ``trajectories``; an
+    interruption terminates them rather than wait for the figures they draw)."""
     _TRAJECTORIES.update(trajectories)
     bar = None if quiet else ProgressBar("figures  ")
+    done = 0
+
+    def take(name: str) -> None:
+        nonlocal done
+        done += 1
+        if bar:
+            bar(done, len(tasks), name)
+
     try:
-        if jobs == 1:
-            names: Any = map(_render, tasks)
-            for i, name in enumerate(names):
-                if bar:
-                    bar(i + 1, len(tasks), name)
-            return
-        fork = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=fork) as pool:
-            for i, name in enumerate(pool.map(_render, tasks)):
-                if bar:
-                    bar(i + 1, len(tasks), name)
+        fork_map(_render, tasks, jobs, take)
     finally:
         _TRAJECTORIES.clear()
 
