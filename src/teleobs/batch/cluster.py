@@ -21,6 +21,7 @@ asked for.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import hashlib
 import logging
@@ -260,7 +261,9 @@ def connect(address: str | None, jobs: int | None = None, quiet: bool = False,
                             local_directory=str(scratch))
                     client = distributed.Client(local, set_as_default=False)
                 local.scale(jobs or available_cores())
-                client.wait_for_workers(jobs or available_cores(), timeout=WORKER_TIMEOUT)
+                # Dask's own wait (a worker that fails to start raises), shielded: an
+                # interruption must not cancel the start, which closing finishes
+                local.sync(lambda: asyncio.shield(local._correct_state()))
             else:
                 handshake(address)
                 client = distributed.Client(address, timeout=f"{CONNECT_TIMEOUT}s",
