@@ -185,6 +185,20 @@ def test_a_closed_port_cannot_be_connected_to(tmp_path, capsys, short_waits):
     assert code == 2 and len(err) == 1 and "cannot connect (ConnectionRefusedError" in err[0]
 
 
+def test_a_workers_port_is_not_a_scheduler(tmp_path, capsys, short_waits):
+    scheduler = Scheduler(tmp_path, workers=1)
+    try:
+        import distributed
+
+        with distributed.Client(scheduler.address, timeout="30s", set_as_default=False) as c:
+            (worker,) = c.scheduler_info()["workers"]
+        code, err = _sweep_on(worker, tmp_path, capsys)
+    finally:
+        scheduler.close()
+    assert code == 2 and err == [f"teleobs: error: --cluster = {worker!r}: not a Dask "
+                                 "scheduler (a Dask Worker; give the scheduler's address)"], err
+
+
 def test_a_scheduler_without_workers_is_waited_for_then_one_line(tmp_path, capsys,
                                                                  short_waits):
     scheduler = Scheduler(tmp_path, workers=0)

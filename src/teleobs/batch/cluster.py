@@ -266,6 +266,10 @@ def connect(address: str | None, jobs: int | None = None, quiet: bool = False,
                 local.sync(lambda: asyncio.shield(local._correct_state()))
             else:
                 handshake(address)
+                kind = server_type(address)
+                if kind != "Scheduler":  # a worker or a nanny speaks Dask too
+                    raise ClusterError(f"--cluster = {address!r}: not a Dask scheduler (a "
+                                       f"Dask {kind}; give the scheduler's address)")
                 client = distributed.Client(address, timeout=f"{CONNECT_TIMEOUT}s",
                                             set_as_default=False)
                 _first_worker(client, address, quiet)
@@ -348,6 +352,25 @@ def handshake(address: str) -> None:
             why = _one_line(exc)
     if why is not None:
         raise ClusterError(f"--cluster = {address!r}: not a Dask scheduler ({why})")
+
+
+def server_type(address: str) -> str:
+    """What the Dask server at ``address`` says it is (``identity``'s type: "Scheduler",
+    "Worker", "Nanny"), asked within `CONNECT_TIMEOUT` s before a `Client` is made: a client
+    of a worker's port fails inside Dask and leaves a traceback at exit."""
+    from distributed.core import rpc
+
+    async def ask() -> Any:
+        async with rpc(address, timeout=CONNECT_TIMEOUT) as server:
+            return await asyncio.wait_for(server.identity(), CONNECT_TIMEOUT)
+
+    try:
+        info = asyncio.run(ask())
+    except Exception as exc:  # noqa: BLE001 - whatever the server made of the question
+        raise ClusterError(f"--cluster = {address!r}: not a Dask scheduler (it did not say "
+                           f"what it is: {_one_line(exc)})") from None
+    kind = info.get("type") if isinstance(info, dict) else None
+    return kind if isinstance(kind, str) else "server of an unknown type"
 
 
 def _is_handshake(data: bytes) -> bool:
