@@ -273,6 +273,8 @@ CASES = {
                                                  "byte 0xff is not valid UTF-8"),
     "--set urdf with ESC": (_set("duration=0.05", "robot.urdf=a\x1b[2Jb.urdf"),
                             "robot.urdf = 'a\\x1b[2Jb.urdf': control character U+001B"),
+    "--set a URDF hash without a URDF": (_set("duration=0.05", "robot.urdf_sha256=" + "0" * 64),
+                                         "robot.urdf_sha256 = '000"),
     "file: description with ESC": (_file(SHORT + 'description = "a\\u001b[31mb"\n'),
                                    "description = 'a\\x1b[31mb': control character U+001B"),
     "file: tool frame with NUL": (_file(SHORT + '[robot]\ntool_frame = "tool\\u0000"\n'),

@@ -4,11 +4,13 @@ re-runs its run and nothing else; a resume sees an edited URDF (issue 29: 3-6, 9
 21, 22)."""
 
 import csv
+import hashlib
 import importlib
 import json
 import shlex
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -145,6 +147,41 @@ def test_scenario_toml_of_a_relative_urdf_reruns_from_elsewhere(tmp_path, monkey
     monkeypatch.chdir(tmp_path)
     again = load_scenario(str(tmp_path / "r" / "scenario.toml"))
     assert again.robot.urdf == str(tmp_path / "a" / "arm.urdf")
+
+
+def test_scenario_toml_names_the_urdfs_content_and_refuses_an_edited_file(tmp_path, capsys):
+    urdf = tmp_path / "arm.urdf"
+    scenario = _urdf_files(tmp_path, str(urdf))
+    assert main(["run", str(scenario), "--out", str(tmp_path / "r")]) == 0
+    written = tomllib.loads((tmp_path / "r" / "scenario.toml").read_text())
+    assert written["robot"]["urdf_sha256"] == hashlib.sha256(urdf.read_bytes()).hexdigest()
+    # the same file again: the recorded scenario re-runs
+    assert load_scenario(str(tmp_path / "r" / "scenario.toml")).robot.urdf == str(urdf)
+    urdf.write_text(urdf.read_text().replace('<mass value="1"/>', '<mass value="2"/>', 1))
+    capsys.readouterr()
+    assert main(["run", str(tmp_path / "r" / "scenario.toml"), "--out",
+                 str(tmp_path / "r2")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("teleobs: error: robot.urdf_sha256 = '"), err
+    assert "the file changed since the scenario was written" in err[0]
+    assert not (tmp_path / "r2").exists()
+
+
+@pytest.mark.parametrize("changes, why", [
+    ({"robot.urdf_sha256": "0" * 64}, "only with robot.urdf"),
+    ({"robot.kind": "urdf", "robot.name": "ur5", "robot.urdf_sha256": "0" * 64},
+     "only with robot.urdf"),
+])
+def test_a_urdf_hash_without_a_urdf_is_refused(changes, why):
+    with pytest.raises(ScenarioError, match=why):
+        load_scenario("paper/nominal" if "robot.kind" not in changes else "ur5/contact",
+                      changes)
+
+
+def test_a_urdf_hash_that_is_not_one_is_refused(tmp_path):
+    scenario = _urdf_files(tmp_path, str(tmp_path / "arm.urdf"))
+    with pytest.raises(ScenarioError, match=r"robot.urdf_sha256 = 'abc': not a SHA-256"):
+        load_scenario(str(scenario), {"robot.urdf_sha256": "abc"})
 
 
 # -- item 21: seeds of every command, memory × jobs ---------------------------------------------

@@ -65,6 +65,9 @@ class RobotConfig:
                       "choice", choices=ROBOT_NAMES)
     urdf: str = param("", "-", "path of a URDF file for kind = urdf (instead of robot.name)",
                       "text")
+    urdf_sha256: str = param("", "-", "SHA-256 of robot.urdf's content: recorded when the "
+                             "scenario is loaded (a run's scenario.toml carries it), checked "
+                             "when given (a changed file is refused)", "text")
     tool_frame: str = param("", "-", "URDF frame whose origin is the end effector (default: "
                             "the shipped robot's tool frame)", "text")
     task_axes: tuple[int, ...] = param((0, 1, 2), "-", "world axes (0 x, 1 y, 2 z) of the "

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import hashlib
 import json
 import math
 import os
@@ -173,6 +174,26 @@ def scenario_from_dict(data: dict[str, Any], overrides: dict[str, Any] | None = 
     return sc
 
 
+def _urdf_identity(robot: dict[str, Any], urdf: str, sha: str) -> None:
+    """``robot.urdf_sha256``: the SHA-256 of the URDF as read now, checked against the value
+    given (a file edited since its scenario.toml was written is refused) or recorded, so that
+    the scenario a run writes names the content it ran, not only the path."""
+    from ..model.robots import MAX_URDF_BYTES
+
+    if sha and not re.fullmatch(r"[0-9a-f]{64}", sha):
+        raise ScenarioError(f"robot.urdf_sha256 = {_show(sha)}: not a SHA-256 (64 lower-case "
+                            "hexadecimal digits)")
+    try:
+        now = hashlib.sha256(read_bounded(urdf, MAX_URDF_BYTES)).hexdigest()
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"robot.urdf = {_show(urdf)}: cannot be read: {exc}") from None
+    if sha and sha != now:
+        raise ScenarioError(f"robot.urdf_sha256 = {_show(sha)}: robot.urdf = {_show(urdf)} now "
+                            f"has SHA-256 {now!r}; the file changed since the scenario was "
+                            "written (remove the key to run the file as it is)")
+    robot["urdf_sha256"] = now
+
+
 def _absolute_urdf(data: dict[str, Any]) -> None:
     """A relative ``robot.urdf`` is read from the working directory: held absolute, so that
     the scenario.toml a run writes re-runs from anywhere (a bad value is left to the checks)."""
@@ -217,6 +238,10 @@ def _robot_dimensions(robot: dict[str, Any]) -> dict[str, int]:
             return getattr(defaults, name)
         return check_value(f"robot.{name}", robot[name], fields[name].metadata, {}, None)
 
+    sha = get("urdf_sha256")
+    if sha and not (get("kind") == "urdf" and get("urdf")):
+        raise ScenarioError(f"robot.urdf_sha256 = {_show(sha)}: only with robot.urdf (the "
+                            "SHA-256 of that file's content)")
     if get("kind") == "planar2r":
         return {**dimensions(2, 2, 2, 2), "theta>0": 1}
     name, urdf, frame, axes = get("name"), get("urdf"), get("tool_frame"), get("task_axes")
@@ -236,6 +261,8 @@ def _robot_dimensions(robot: dict[str, Any]) -> dict[str, int]:
     except Exception as exc:  # noqa: BLE001 - Pinocchio's own errors, whatever their type
         raise ScenarioError(f"{'robot.urdf' if urdf else 'robot.name'} = {_show(urdf or name)}: "
                             f"{_first_line(exc)}") from None
+    if urdf:
+        _urdf_identity(robot, urdf, sha)
     return dimensions(model.nv, len(axes), 1, 3)
 
 
