@@ -193,6 +193,21 @@ def test_every_commands_seeds_are_capped(tmp_path, capsys, command):
              "100000")
 
 
+def test_reproduce_counts_the_trajectories_it_keeps(tmp_path, capsys, monkeypatch):
+    from teleobs.report import reproduce
+
+    specs = reproduce.plan(10, 0.2)
+    estimates = [SCENARIO_IO.estimate_run(load_scenario(
+        s.preset, {**dict(s.changes), "observer": s.observer})) for s in specs]
+    at_once = sum(sorted((e.memory_bytes for e in estimates), reverse=True)[:2])
+    held = sum(e.output_bytes for s, e in zip(specs, estimates, strict=True)
+               if s.keep_trajectory)
+    # two runs at a time fit; with the kept trajectories they do not
+    monkeypatch.setattr(SCENARIO_IO, "_physical_memory", lambda: at_once + held / 2)
+    _refused(tmp_path, capsys, ["reproduce", "--seeds", "10", "--duration", "0.2", "--jobs",
+                                "2"], "--seeds: the ", "trajectories, kept for the figures")
+
+
 def test_memory_is_checked_for_the_runs_at_once(tmp_path, capsys, monkeypatch):
     one = SCENARIO_IO.estimate_run(load_scenario("paper/nominal", {"duration": 0.05}))
     # each run fits, two at once do not

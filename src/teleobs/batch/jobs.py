@@ -166,16 +166,23 @@ def _lengths(specs: list[RunSpec]) -> list[tuple[float, float]]:
     return _per_setting(specs, lambda _, sc: (float(sc.duration), 1.0 / float(sc.dt)))
 
 
-def check_memory(needs: Sequence[float], jobs: int | None) -> None:
+def check_memory(needs: Sequence[float], jobs: int | None, held: float = 0.0) -> None:
     """Refuse, before anything runs, runs (``needs``: each one's memory, `estimate_run`) that
     need more memory, as many at a time as run here in parallel (``jobs``, default all
-    cores), than this machine has (`ScenarioError`); a run alone is checked when its scenario
-    loads (`check_resources`)."""
+    cores), than this machine has (`ScenarioError`); ``held``: the bytes of the trajectories
+    the command keeps in this process until its runs end (`reproduce`'s, for its figures).
+    A run alone is checked when its scenario loads (`check_resources`)."""
     total = scenario_io._physical_memory()
     n = min(jobs or available_cores(), len(needs))
-    if total is None or n < 2:
+    if total is None or (n < 2 and not held):
         return
     largest = sorted(needs, reverse=True)[:n]
+    if held and sum(largest) + held > total:
+        raise ScenarioError(f"--seeds: the {len(needs)} runs' trajectories, kept for the "
+                            f"figures, take about {human_bytes(held)} of memory, with "
+                            f"{human_bytes(sum(largest))} for the runs at a time more than "
+                            f"this machine's {human_bytes(total)}; fewer --seeds or a shorter "
+                            "--duration keep less")
     if sum(largest) > total:
         flag = f"--jobs {jobs}" if jobs else f"--jobs (default: all {n} cores)"
         raise ScenarioError(f"{flag}: {n} runs at a time need about "

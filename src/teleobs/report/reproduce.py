@@ -127,6 +127,7 @@ def _check(specs: list[RunSpec], seeds: int, duration: float, jobs: int | None,
         raise SweepError(f"--seeds = {seeds}: {len(specs)} runs, more than the {MAX_RUNS} a "
                          "study may hold")
     need: dict[tuple, float] = {}
+    kept: dict[tuple, float] = {}  # the trajectory a run hands back (`keep_trajectory`)
     for spec in specs:
         setting = (spec.preset, spec.observer, spec.changes)
         if setting in need:
@@ -139,9 +140,12 @@ def _check(specs: list[RunSpec], seeds: int, duration: float, jobs: int | None,
                 raise
             raise ScenarioError(f"--duration = {duration:g}: the {spec.preset} run lasts "
                                 f"{length / duration:g} × that: {exc}") from None
-        need[setting] = estimate_run(sc).memory_bytes
-    if cluster in (None, "local"):  # the runs share this machine's memory
-        check_memory([need[(s.preset, s.observer, s.changes)] for s in specs], jobs)
+        estimate = estimate_run(sc)
+        need[setting], kept[setting] = estimate.memory_bytes, estimate.output_bytes
+    held = sum(kept[(s.preset, s.observer, s.changes)] for s in specs if s.keep_trajectory)
+    local = cluster in (None, "local")  # the runs share this machine's memory
+    check_memory([need[(s.preset, s.observer, s.changes)] for s in specs] if local else [],
+                 jobs, held)
 
 
 def _delay_study(d: Path, seeds: int, duration: float, jobs: int | None,
